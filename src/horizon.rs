@@ -1,0 +1,1190 @@
+//! The horizon-line algorithm: hidden-line removal against an exact silhouette.
+//!
+//! Lines arrive front to back. Each is first tested against the *silhouette* — the part of
+//! the page covered by everything processed before — and its visible pieces are returned;
+//! then the strip of surface between it and its *anchor* (the line processed before it that
+//! it is joined to by surface) is added to the silhouette.
+//!
+//! # The silhouette
+//! Over page X the silhouette is cut into *slabs* at breakpoints. In each slab it holds a
+//! sorted list of disjoint *bands*, each bounded below and above by a straight segment.
+//! One band per slab is the classic lower and upper envelope of the lecture; several bands
+//! let one page X hold several disjoint covered intervals (what lies behind a hole in the
+//! surface shows through it). Every breakpoint comes from a vertex of a line processed so
+//! far or from an exact crossing of two such lines; breakpoints across which no bound bends
+//! are merged away, so the silhouette keeps only the breakpoints it needs. No pixels, no
+//! device units: everything is f64 page millimetres.
+//!
+//! The slabs live in a gap buffer (`left` in order, `right` reversed): merging a line reads
+//! the slabs it spans from `right` and writes the merged ones to `left`, so one merge costs
+//! time linear in the line's points plus the breakpoints it spans, and a sequence of short
+//! pieces processed in page order (the z-pieces of a wireframe strip) sweeps the silhouette
+//! once.
+//!
+//! # Visibility
+//! A piece of a line is drawn where it lies outside every band, from exact crossing to
+//! exact crossing, provided that somewhere it gets farther than [`Horizon::tolerance`] from
+//! the silhouette (measured perpendicular to the band's bound). So a line that coincides
+//! with the silhouette (a tie) is not drawn a second time, while a line that rises out of
+//! the silhouette is drawn right from the point where it crosses it.
+//!
+//! Lines that are vertical on the page (an edge-on family) are handled exactly: a vertical
+//! run is tested against the silhouette at its X and against its own earlier points (in
+//! the front-to-back order the caller gives), and is remembered as a zero-width slab.
+
+use glam::DVec2;
+
+/// Default visibility tolerance, in page millimetres: a piece of a line is drawn only if
+/// it gets farther than this from the silhouette. 0.01 mm is well below a plotter step
+/// (0.025 mm) and far above the rounding error of f64 page coordinates.
+pub const DEFAULT_TOLERANCE_MM: f64 = 0.01;
+
+/// One band of one slab: covered between `lo` and `hi` for X in `[x0, x1]`, both bounds
+/// linear, given by their values at the slab's ends. `x0 == x1` marks a zero-width slab,
+/// left by a vertical run, that holds one covered interval at exactly that X.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Rec {
+    x0: f64,
+    x1: f64,
+    lo0: f64,
+    lo1: f64,
+    hi0: f64,
+    hi1: f64,
+}
+
+impl Rec {
+    fn lo(&self, x: f64) -> f64 {
+        lerp(self.x0, self.x1, self.lo0, self.lo1, x)
+    }
+    fn hi(&self, x: f64) -> f64 {
+        lerp(self.x0, self.x1, self.hi0, self.hi1, x)
+    }
+    fn same_slab(&self, o: &Rec) -> bool {
+        self.x0 == o.x0 && self.x1 == o.x1
+    }
+}
+
+/// The value at `x` of the segment from `(x0, v0)` to `(x1, v1)`; exact at both ends.
+#[inline]
+fn lerp(x0: f64, x1: f64, v0: f64, v1: f64, x: f64) -> f64 {
+    if x <= x0 || x1 <= x0 {
+        v0
+    } else if x >= x1 {
+        v1
+    } else {
+        v0 + (v1 - v0) * ((x - x0) / (x1 - x0))
+    }
+}
+
+/// Where, in `[u, v]`, a linear function with values `du` at u and `dv` at v is `<= 0`:
+/// `None`, or the sub-interval. Decided by the signs at the ends, so the answer is
+/// consistent with the values the caller computed.
+#[inline]
+fn nonpositive(u: f64, v: f64, du: f64, dv: f64) -> Option<(f64, f64)> {
+    match (du <= 0.0, dv <= 0.0) {
+        (true, true) => Some((u, v)),
+        (false, false) => None,
+        (true, false) => Some((u, crossing(u, v, du, dv))),
+        (false, true) => Some((crossing(u, v, du, dv), v)),
+    }
+}
+
+/// The X in `[u, v]` where a linear function with values `du`, `dv` of opposite signs
+/// vanishes, clamped so rounding can never put it outside the interval.
+#[inline]
+fn crossing(u: f64, v: f64, du: f64, dv: f64) -> f64 {
+    let t = du / (du - dv);
+    if t.is_nan() {
+        return u;
+    }
+    (u + (v - u) * t.clamp(0.0, 1.0)).clamp(u, v)
+}
+
+/// Where a bound of a band comes from, so that slabs whose bounds all continue the same
+/// straight segments can be merged again.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Src {
+    /// Bound `hi` (or lo) of band `r` of input slab number `g`.
+    Old { g: u32, r: u32, hi: bool },
+    /// Segment `j` of the line being merged.
+    Line(u32),
+    /// Segment `j` of its anchor.
+    Anchor(u32),
+}
+
+/// A band being assembled for the output: the sources of its bounds.
+#[derive(Debug, Clone, Copy)]
+struct OutBand {
+    lo: Src,
+    hi: Src,
+}
+
+/// The state of the polyline being merged and its anchor, for evaluating sources.
+struct Inputs<'a> {
+    line: &'a [DVec2],
+    anchor: &'a [DVec2],
+    group: &'a [Rec],
+}
+
+impl Inputs<'_> {
+    fn eval(&self, s: Src, x: f64) -> f64 {
+        match s {
+            Src::Old { r, hi, .. } => {
+                let rec = &self.group[r as usize];
+                if hi {
+                    rec.hi(x)
+                } else {
+                    rec.lo(x)
+                }
+            }
+            Src::Line(j) => seg_at(self.line, j as usize, x),
+            Src::Anchor(j) => seg_at(self.anchor, j as usize, x),
+        }
+    }
+}
+
+#[inline]
+fn seg_at(pts: &[DVec2], j: usize, x: f64) -> f64 {
+    let (a, b) = (pts[j], pts[j + 1]);
+    lerp(a.x, b.x, a.y, b.y, x)
+}
+
+/// Collects visible pieces of one run as they are found, in order along the run.
+#[derive(Default)]
+struct Pieces {
+    done: Vec<Vec<DVec2>>,
+    cur: Vec<DVec2>,
+    significant: bool,
+    /// The last point of `cur` lies inside a straight segment of the line (a silhouette
+    /// breakpoint), so a stretch that continues from it can replace it.
+    last_inner: bool,
+}
+
+impl Pieces {
+    /// Adds the visible stretch from `a` to `b`; it continues the current piece if that
+    /// ends exactly at `a`. `b_inner`: `b` is no vertex of the line, only a point on one of
+    /// its segments, that a continuation may drop.
+    fn add(&mut self, a: DVec2, b: DVec2, significant: bool, b_inner: bool) {
+        if a == b {
+            return;
+        }
+        if self.cur.last() == Some(&a) {
+            if self.last_inner {
+                self.cur.pop();
+            }
+        } else {
+            self.close();
+            self.cur.push(a);
+        }
+        self.cur.push(b);
+        self.last_inner = b_inner;
+        self.significant |= significant;
+    }
+
+    fn close(&mut self) {
+        if self.cur.len() >= 2 && self.significant {
+            self.done.push(std::mem::take(&mut self.cur));
+        } else {
+            self.cur.clear();
+        }
+        self.significant = false;
+    }
+
+    fn finish(mut self) -> Vec<Vec<DVec2>> {
+        self.close();
+        self.done
+    }
+}
+
+/// The hidden-line engine: the silhouette and the operations on it.
+#[derive(Debug, Clone)]
+pub struct Horizon {
+    /// Visibility tolerance in page millimetres (see the module doc).
+    tolerance: f64,
+    /// Slabs before the cursor, in increasing X.
+    left: Vec<Rec>,
+    /// Slabs after the cursor, in decreasing X (the next one is `last()`).
+    right: Vec<Rec>,
+    /// Serial numbers for input slabs, to tell their bounds apart in [`Src::Old`].
+    serial: u32,
+    /// The largest number of band records held at once.
+    peak: usize,
+    /// Buffers reused between merges.
+    scratch: Scratch,
+}
+
+/// Buffers of [`Horizon::merge_monotone`], kept to avoid allocating per interval.
+#[derive(Debug, Clone, Default)]
+struct Scratch {
+    /// The bands of the slab being read.
+    group: Vec<Rec>,
+    /// Where to split the current interval.
+    splits: Vec<f64>,
+    /// The bands of a sub-interval, being assembled.
+    bands: Vec<OutBand>,
+    /// Exactly hidden parts of the current interval.
+    hidden: Vec<(f64, f64)>,
+    /// Parts of the current interval within the tolerance of a band.
+    grown: Vec<(f64, f64)>,
+}
+
+fn old_band(g: u32, r: u32) -> OutBand {
+    OutBand {
+        lo: Src::Old { g, r, hi: false },
+        hi: Src::Old { g, r, hi: true },
+    }
+}
+
+impl Horizon {
+    /// An empty silhouette with the given visibility tolerance in page millimetres.
+    ///
+    /// # Panics
+    /// If `tolerance` is negative or not finite: the caller validates settings.
+    pub fn new(tolerance: f64) -> Self {
+        assert!(
+            tolerance.is_finite() && tolerance >= 0.0,
+            "tolerance must be a finite non-negative number of millimetres"
+        );
+        Horizon {
+            tolerance,
+            left: Vec::new(),
+            right: Vec::new(),
+            serial: 0,
+            peak: 0,
+            scratch: Scratch::default(),
+        }
+    }
+
+    /// The visibility tolerance, page millimetres.
+    pub fn tolerance(&self) -> f64 {
+        self.tolerance
+    }
+
+    /// How many band records the silhouette holds now (one per band per slab).
+    pub fn breakpoints(&self) -> usize {
+        self.left.len() + self.right.len()
+    }
+
+    /// The most band records the silhouette has held at once.
+    pub fn peak_breakpoints(&self) -> usize {
+        self.peak
+    }
+
+    /// The covered intervals at page X `x`, sorted, merged where they overlap: what a
+    /// point at `x` must lie outside of to be seen. For tests and diagnostics.
+    pub fn covered_at(&self, x: f64) -> Vec<(f64, f64)> {
+        let mut iv: Vec<(f64, f64)> = self
+            .left
+            .iter()
+            .chain(self.right.iter().rev())
+            .filter(|r| r.x0 <= x && x <= r.x1)
+            .map(|r| (r.lo(x), r.hi(x)))
+            .collect();
+        union_intervals(&mut iv);
+        iv
+    }
+
+    /// Tests `line` against the silhouette, returns its visible pieces (each a polyline of
+    /// at least two points, in the direction of `line`), then adds `line` and the strip of
+    /// surface between it and `anchor` to the silhouette.
+    ///
+    /// `line` is split into runs at non-finite points and where its page X turns; runs
+    /// that go right to left are handled mirrored, vertical runs exactly. The points of a
+    /// vertical run must come front to back. Where `anchor` is not defined, the line
+    /// covers only itself.
+    pub fn process(&mut self, line: &[DVec2], anchor: Option<&Anchor>) -> Vec<Vec<DVec2>> {
+        let anchor: &[DVec2] = anchor.map_or(&[], |a| &a.0);
+        let mut out: Vec<Vec<DVec2>> = Vec::new();
+        for run in runs(line) {
+            let pieces = match run {
+                Run::Forward(pts) => self.merge_monotone(&pts, anchor),
+                Run::Backward(mut pts) => {
+                    pts.reverse();
+                    let mut p = self.merge_monotone(&pts, anchor);
+                    p.reverse();
+                    for piece in &mut p {
+                        piece.reverse();
+                    }
+                    p
+                }
+                Run::Vertical(pts) => self.merge_vertical(&pts, anchor),
+            };
+            for piece in pieces {
+                match out.last_mut() {
+                    Some(last) if last.last() == piece.first() => {
+                        last.extend_from_slice(&piece[1..]);
+                    }
+                    _ => out.push(piece),
+                }
+            }
+        }
+        self.peak = self.peak.max(self.breakpoints());
+        out
+    }
+
+    /// Moves the cursor so that `left` holds exactly the records that end at or before `x`.
+    fn seek(&mut self, x: f64) {
+        while let Some(r) = self.left.last() {
+            if r.x1 > x {
+                self.right.push(self.left.pop().expect("checked"));
+            } else {
+                break;
+            }
+        }
+        while let Some(r) = self.right.last() {
+            if r.x1 <= x {
+                self.left.push(self.right.pop().expect("checked"));
+            } else {
+                break;
+            }
+        }
+    }
+
+    /// Merges a run whose X strictly increases.
+    fn merge_monotone(&mut self, line: &[DVec2], anchor: &[DVec2]) -> Vec<Vec<DVec2>> {
+        let a = line[0].x;
+        let b = line[line.len() - 1].x;
+        self.seek(a);
+        let tol = self.tolerance;
+        let mut pieces = Pieces::default();
+        let mut emit = Emitter::default();
+        let mut sc = std::mem::take(&mut self.scratch);
+
+        // The sweep starts at the start of the slab that holds `a`, so that a slab split
+        // at `a` can be merged back if nothing changed there.
+        let mut u = match self.right.last() {
+            Some(r) if r.x0 < a => r.x0,
+            _ => a,
+        };
+        let mut j = 0usize; // current segment of the line: line[j]..line[j+1]
+        let mut k = anchor.partition_point(|p| p.x <= a).saturating_sub(1);
+        let mut group_end = f64::NEG_INFINITY; // end of the slab (or gap) being read
+        let mut in_gap = true;
+        let mut g = self.serial;
+
+        loop {
+            if u >= b && (in_gap || u >= group_end) {
+                break;
+            }
+            if u >= group_end {
+                // Zero-width slabs at u belong before whatever starts at u.
+                if matches!(self.right.last(), Some(r) if r.x0 == r.x1 && r.x0 <= u) {
+                    emit.flush(&mut self.left);
+                    while let Some(r) = self.right.last() {
+                        if r.x0 == r.x1 && r.x0 <= u {
+                            self.left.push(*r);
+                            self.right.pop();
+                        } else {
+                            break;
+                        }
+                    }
+                }
+                sc.group.clear();
+                match self.right.last() {
+                    Some(&first) if first.x0 <= u => {
+                        while let Some(r) = self.right.last() {
+                            if r.same_slab(&first) {
+                                sc.group.push(*r);
+                                self.right.pop();
+                            } else {
+                                break;
+                            }
+                        }
+                        in_gap = false;
+                        group_end = first.x1;
+                    }
+                    Some(r) => {
+                        in_gap = true;
+                        group_end = r.x0;
+                    }
+                    None => {
+                        in_gap = true;
+                        group_end = f64::INFINITY;
+                    }
+                }
+                self.serial = self.serial.wrapping_add(1);
+                g = self.serial;
+                if u >= b && in_gap {
+                    break;
+                }
+            }
+            let line_here = u >= a && u < b;
+
+            // The next breakpoint: end of the slab or gap, next vertex of line or anchor.
+            let mut v = group_end;
+            if line_here {
+                while line[j + 1].x <= u {
+                    j += 1;
+                }
+                v = v.min(line[j + 1].x);
+            } else if u < a {
+                v = v.min(a);
+            }
+            let mut anchor_here = line_here
+                && anchor.len() >= 2
+                && anchor[0].x <= u
+                && u < anchor[anchor.len() - 1].x;
+            if anchor_here {
+                while anchor[k + 1].x <= u {
+                    k += 1;
+                }
+                v = v.min(anchor[k + 1].x);
+                anchor_here = anchor[k].y.is_finite() && anchor[k + 1].y.is_finite();
+            } else if line_here && anchor.len() >= 2 && anchor[0].x > u {
+                v = v.min(anchor[0].x);
+            }
+            debug_assert!(v > u, "sweep must advance: {u} -> {v}");
+
+            let Scratch {
+                group,
+                splits,
+                bands,
+                hidden,
+                grown,
+            } = &mut sc;
+            let inputs = Inputs {
+                line,
+                anchor,
+                group,
+            };
+            if !line_here {
+                bands.clear();
+                bands.extend((0..group.len() as u32).map(|r| old_band(g, r)));
+                emit.push(u, v, bands, &inputs, &mut self.left);
+                u = v;
+                continue;
+            }
+
+            let pu = seg_at(line, j, u);
+            let pv = seg_at(line, j, v);
+            let v_is_vertex = v == line[j + 1].x;
+            visible_in(
+                (u, v, pu, pv, v_is_vertex),
+                group,
+                tol,
+                &mut pieces,
+                hidden,
+                grown,
+            );
+
+            // Split [u, v] where the line or the anchor crosses a bound or each other, so
+            // that the order of everything is fixed inside each sub-interval.
+            splits.clear();
+            let cross = |splits: &mut Vec<f64>, du: f64, dv: f64| {
+                if (du < 0.0 && dv > 0.0) || (du > 0.0 && dv < 0.0) {
+                    let x = crossing(u, v, du, dv);
+                    if x > u && x < v {
+                        splits.push(x);
+                    }
+                }
+            };
+            let (qu, qv) = if anchor_here {
+                (seg_at(anchor, k, u), seg_at(anchor, k, v))
+            } else {
+                (pu, pv)
+            };
+            for r in group.iter() {
+                let (lu, lv, hu, hv) = (r.lo(u), r.lo(v), r.hi(u), r.hi(v));
+                cross(splits, pu - lu, pv - lv);
+                cross(splits, pu - hu, pv - hv);
+                if anchor_here {
+                    cross(splits, qu - lu, qv - lv);
+                    cross(splits, qu - hu, qv - hv);
+                }
+            }
+            if anchor_here {
+                cross(splits, pu - qu, pv - qv);
+            }
+            splits.sort_by(f64::total_cmp);
+            splits.dedup();
+            splits.push(v);
+
+            let mut s = u;
+            for &t in splits.iter() {
+                if t <= s {
+                    continue;
+                }
+                let m = 0.5 * (s + t);
+                let pm = seg_at(line, j, m);
+                let (mut slo, mut shi) = (Src::Line(j as u32), Src::Line(j as u32));
+                let (mut slo_v, mut shi_v) = (pm, pm);
+                if anchor_here {
+                    let qm = seg_at(anchor, k, m);
+                    if qm < pm {
+                        slo = Src::Anchor(k as u32);
+                        slo_v = qm;
+                    } else {
+                        shi = Src::Anchor(k as u32);
+                        shi_v = qm;
+                    }
+                }
+                bands.clear();
+                let mut placed = false;
+                for (r, rec) in group.iter().enumerate() {
+                    let (lm, hm) = (rec.lo(m), rec.hi(m));
+                    let old = old_band(g, r as u32);
+                    if hm < slo_v {
+                        bands.push(old);
+                    } else if lm > shi_v {
+                        if !placed {
+                            bands.push(OutBand { lo: slo, hi: shi });
+                            placed = true;
+                        }
+                        bands.push(old);
+                    } else {
+                        if lm < slo_v {
+                            slo = old.lo;
+                            slo_v = lm;
+                        }
+                        if hm > shi_v {
+                            shi = old.hi;
+                            shi_v = hm;
+                        }
+                    }
+                }
+                if !placed {
+                    bands.push(OutBand { lo: slo, hi: shi });
+                }
+                emit.push(s, t, bands, &inputs, &mut self.left);
+                s = t;
+            }
+            u = v;
+        }
+        emit.flush(&mut self.left);
+        self.scratch = sc;
+        pieces.finish()
+    }
+
+    /// Merges a vertical run at page X `points[0].x`, its points front to back.
+    fn merge_vertical(&mut self, points: &[DVec2], anchor: &[DVec2]) -> Vec<Vec<DVec2>> {
+        let c = points[0].x;
+        self.seek(c);
+        // Split a slab that holds c inside it, so the zero-width slab can go between.
+        if matches!(self.right.last(), Some(r) if r.x0 < c) {
+            let first = *self.right.last().expect("checked");
+            let mut group = Vec::new();
+            while let Some(r) = self.right.last() {
+                if r.same_slab(&first) {
+                    group.push(*r);
+                    self.right.pop();
+                } else {
+                    break;
+                }
+            }
+            for r in &group {
+                let (l, h) = (r.lo(c), r.hi(c));
+                self.left.push(Rec {
+                    x1: c,
+                    lo1: l,
+                    hi1: h,
+                    ..*r
+                });
+            }
+            for r in group.iter().rev() {
+                let (l, h) = (r.lo(c), r.hi(c));
+                self.right.push(Rec {
+                    x0: c,
+                    lo0: l,
+                    hi0: h,
+                    ..*r
+                });
+            }
+        }
+        // Covered at c: slabs ending at c (and zero-width ones at c), slabs starting at c.
+        let mut cover: Vec<(f64, f64)> = Vec::new();
+        let mut zero: Vec<(f64, f64)> = Vec::new();
+        while let Some(r) = self.left.last() {
+            if r.x0 == c && r.x1 == c {
+                zero.push((r.lo0, r.hi0));
+                self.left.pop();
+            } else {
+                break;
+            }
+        }
+        for r in self.left.iter().rev() {
+            if r.x1 != c {
+                break;
+            }
+            cover.push((r.lo1, r.hi1));
+        }
+        for r in self.right.iter().rev() {
+            if r.x0 != c {
+                break;
+            }
+            cover.push((r.lo0, r.hi0));
+        }
+        cover.extend_from_slice(&zero);
+        union_intervals(&mut cover);
+
+        let tol = self.tolerance;
+        let expanded: Vec<(f64, f64)> = cover.iter().map(|&(l, h)| (l - tol, h + tol)).collect();
+        let mut pieces = Pieces::default();
+        let (mut hlo, mut hhi) = (points[0].y, points[0].y);
+        for w in points.windows(2) {
+            let (y0, y1) = (w[0].y, w[1].y);
+            // Outside the run's own earlier part: beyond its hull, in the direction of travel.
+            let (s0, s1) = if y1 > y0 {
+                (y0.max(hhi), y1)
+            } else {
+                (y0.min(hlo), y1)
+            };
+            if (y1 > y0 && s1 > s0) || (y1 < y0 && s1 < s0) {
+                for (a, b) in outside_1d(s0, s1, &cover) {
+                    let significant = !outside_1d(a, b, &expanded).is_empty();
+                    pieces.add(DVec2::new(c, a), DVec2::new(c, b), significant, false);
+                }
+            }
+            hlo = hlo.min(y1);
+            hhi = hhi.max(y1);
+        }
+        if let Some(q) = anchor_value(anchor, c) {
+            hlo = hlo.min(q);
+            hhi = hhi.max(q);
+        }
+        zero.push((hlo, hhi));
+        union_intervals(&mut zero);
+        for (lo, hi) in zero {
+            self.left.push(Rec {
+                x0: c,
+                x1: c,
+                lo0: lo,
+                lo1: lo,
+                hi0: hi,
+                hi1: hi,
+            });
+        }
+        pieces.finish()
+    }
+}
+
+/// Finds the visible stretches of the line segment `(u, v, pu, pv, v_is_vertex)` — from
+/// `(u, pu)` to `(v, pv)`, where `v` is or is not a vertex of the line — against the
+/// bands of `group` and adds them to `pieces`.
+fn visible_in(
+    (u, v, pu, pv, v_is_vertex): (f64, f64, f64, f64, bool),
+    group: &[Rec],
+    tol: f64,
+    pieces: &mut Pieces,
+    hidden: &mut Vec<(f64, f64)>,
+    grown: &mut Vec<(f64, f64)>,
+) {
+    let at = |x: f64| DVec2::new(x, lerp(u, v, pu, pv, x));
+    if group.is_empty() {
+        pieces.add(at(u), at(v), true, !v_is_vertex);
+        return;
+    }
+    // Exactly hidden: inside some band, bounds included.
+    hidden.clear();
+    grown.clear();
+    for r in group {
+        let (lu, lv, hu, hv) = (r.lo(u), r.lo(v), r.hi(u), r.hi(v));
+        if let Some(iv) = inside(u, v, pu - hu, pv - hv, lu - pu, lv - pv) {
+            hidden.push(iv);
+        }
+        // Grown by the tolerance, perpendicular to each bound.
+        let w = r.x1 - r.x0;
+        let eh = tol * f64::hypot(1.0, (r.hi1 - r.hi0) / w);
+        let el = tol * f64::hypot(1.0, (r.lo1 - r.lo0) / w);
+        if let Some(iv) = inside(u, v, pu - hu - eh, pv - hv - eh, lu - el - pu, lv - el - pv) {
+            grown.push(iv);
+        }
+    }
+    union_intervals(hidden);
+    union_intervals(grown);
+    let mut s = u;
+    for &(hs, he) in hidden.iter().chain(std::iter::once(&(v, v))) {
+        if hs > s {
+            // A visible stretch [s, hs]: significant if it leaves the grown bands.
+            let significant = !covers(grown, s, hs);
+            pieces.add(at(s), at(hs), significant, hs == v && !v_is_vertex);
+        }
+        s = s.max(he);
+    }
+}
+
+/// The sub-interval of `[u, v]` where both linear functions (given by their end values)
+/// are `<= 0`.
+#[inline]
+fn inside(u: f64, v: f64, au: f64, av: f64, bu: f64, bv: f64) -> Option<(f64, f64)> {
+    let (a0, a1) = nonpositive(u, v, au, av)?;
+    let (b0, b1) = nonpositive(u, v, bu, bv)?;
+    let (s, e) = (a0.max(b0), a1.min(b1));
+    (s <= e).then_some((s, e))
+}
+
+/// Whether the sorted, disjoint intervals `iv` cover all of `[s, e]`.
+fn covers(iv: &[(f64, f64)], s: f64, e: f64) -> bool {
+    let mut at = s;
+    for &(a, b) in iv {
+        if a > at {
+            return false;
+        }
+        at = at.max(b);
+        if at >= e {
+            return true;
+        }
+    }
+    at >= e
+}
+
+/// Sorts intervals and merges those that overlap or touch.
+fn union_intervals(iv: &mut Vec<(f64, f64)>) {
+    iv.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mut out: Vec<(f64, f64)> = Vec::with_capacity(iv.len());
+    for &(a, b) in iv.iter() {
+        match out.last_mut() {
+            Some(last) if a <= last.1 => last.1 = last.1.max(b),
+            _ => out.push((a, b)),
+        }
+    }
+    *iv = out;
+}
+
+/// The parts of the 1-D segment from `s0` to `s1` (either direction) outside the sorted,
+/// disjoint closed intervals `cover`, in the order of travel.
+fn outside_1d(s0: f64, s1: f64, cover: &[(f64, f64)]) -> Vec<(f64, f64)> {
+    let (lo, hi) = if s0 <= s1 { (s0, s1) } else { (s1, s0) };
+    let mut out = Vec::new();
+    let mut at = lo;
+    for &(a, b) in cover {
+        if b < at {
+            continue;
+        }
+        if a >= hi {
+            break;
+        }
+        if a > at {
+            out.push((at, a));
+        }
+        at = at.max(b);
+    }
+    if at < hi {
+        out.push((at, hi));
+    }
+    if s0 > s1 {
+        out.reverse();
+        for p in &mut out {
+            *p = (p.1, p.0);
+        }
+    }
+    out
+}
+
+/// The value of an anchor at `x`, if it is defined there.
+fn anchor_value(anchor: &[DVec2], x: f64) -> Option<f64> {
+    if anchor.len() < 2 || x < anchor[0].x || x > anchor[anchor.len() - 1].x {
+        return None;
+    }
+    let j = anchor.partition_point(|p| p.x < x).max(1);
+    let (p, q) = (anchor[j - 1], anchor[j]);
+    let y = lerp(p.x, q.x, p.y, q.y, x);
+    (p.y.is_finite() && q.y.is_finite()).then_some(y)
+}
+
+/// A line prepared to be the anchor of later lines: the surface joins them, so the strip
+/// between a line and its anchor is covered.
+///
+/// Its points have strictly increasing page X; a point with a NaN Y marks a break (the
+/// segments on both sides of it are undefined), so holes in the anchor stay open.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Anchor(Vec<DVec2>);
+
+impl Anchor {
+    /// Prepares `line` (non-finite points are breaks). `None` if its finite points are
+    /// not strictly monotone in page X (a vertical line, for one): such a line joins no
+    /// strip.
+    pub fn new(line: &[DVec2]) -> Option<Anchor> {
+        let mut pts: Vec<DVec2> = Vec::with_capacity(line.len());
+        let mut broken = false;
+        for p in line {
+            if !p.is_finite() {
+                broken = !pts.is_empty();
+                continue;
+            }
+            if let Some(last) = pts.last() {
+                if *last == *p {
+                    continue;
+                }
+                if broken {
+                    pts.push(DVec2::new(0.5 * (last.x + p.x), f64::NAN));
+                }
+            }
+            broken = false;
+            pts.push(*p);
+        }
+        if pts.len() < 2 {
+            return None;
+        }
+        if pts[pts.len() - 1].x < pts[0].x {
+            pts.reverse();
+        }
+        pts.windows(2)
+            .all(|w| w[1].x > w[0].x)
+            .then_some(Anchor(pts))
+    }
+}
+
+/// A piece of a line over which its page X strictly increases, strictly decreases, or
+/// stays the same.
+#[derive(Debug, PartialEq)]
+enum Run {
+    Forward(Vec<DVec2>),
+    Backward(Vec<DVec2>),
+    Vertical(Vec<DVec2>),
+}
+
+/// Splits a polyline into runs: at non-finite points (breaks) and where X turns.
+/// Consecutive equal points are dropped; runs share their end points.
+fn runs(line: &[DVec2]) -> Vec<Run> {
+    let mut out = Vec::new();
+    for part in line.split(|p| !p.is_finite()) {
+        let mut pts: Vec<DVec2> = part.to_vec();
+        pts.dedup();
+        let mut i = 0;
+        while i + 1 < pts.len() {
+            let dir = (pts[i + 1].x - pts[i].x).total_cmp(&0.0);
+            let mut e = i + 1;
+            while e + 1 < pts.len() && (pts[e + 1].x - pts[e].x).total_cmp(&0.0) == dir {
+                e += 1;
+            }
+            let run = pts[i..=e].to_vec();
+            out.push(match dir {
+                std::cmp::Ordering::Greater => Run::Forward(run),
+                std::cmp::Ordering::Less => Run::Backward(run),
+                std::cmp::Ordering::Equal => Run::Vertical(run),
+            });
+            i = e;
+        }
+    }
+    out
+}
+
+/// Writes merged slabs to the left of the cursor, joining a slab to the one before it when
+/// every bound continues the same straight segment.
+#[derive(Default)]
+struct Emitter {
+    x0: f64,
+    x1: f64,
+    bands: Vec<(OutBand, f64, f64, f64, f64)>,
+    open: bool,
+}
+
+impl Emitter {
+    fn push(&mut self, s: f64, t: f64, bands: &[OutBand], inp: &Inputs, left: &mut Vec<Rec>) {
+        if bands.is_empty() {
+            self.flush(left);
+            return;
+        }
+        let same = self.open
+            && self.x1 == s
+            && self.bands.len() == bands.len()
+            && self
+                .bands
+                .iter()
+                .zip(bands)
+                .all(|(a, b)| a.0.lo == b.lo && a.0.hi == b.hi);
+        if same {
+            self.x1 = t;
+            for (ob, b) in self.bands.iter_mut().zip(bands) {
+                ob.2 = inp.eval(b.lo, t);
+                ob.4 = inp.eval(b.hi, t);
+            }
+            return;
+        }
+        self.flush(left);
+        self.open = true;
+        self.x0 = s;
+        self.x1 = t;
+        self.bands.clear();
+        for b in bands {
+            self.bands.push((
+                *b,
+                inp.eval(b.lo, s),
+                inp.eval(b.lo, t),
+                inp.eval(b.hi, s),
+                inp.eval(b.hi, t),
+            ));
+        }
+    }
+
+    fn flush(&mut self, left: &mut Vec<Rec>) {
+        if self.open {
+            for &(_, lo0, lo1, hi0, hi1) in &self.bands {
+                left.push(Rec {
+                    x0: self.x0,
+                    x1: self.x1,
+                    lo0,
+                    lo1,
+                    // Bounds that cross by rounding at an exact crossing are made equal.
+                    hi0: if hi0 < lo0 { lo0 } else { hi0 },
+                    hi1: if hi1 < lo1 { lo1 } else { hi1 },
+                });
+            }
+            self.open = false;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn pl(pts: &[(f64, f64)]) -> Vec<DVec2> {
+        pts.iter().map(|&(x, y)| DVec2::new(x, y)).collect()
+    }
+
+    /// Processes `line` anchored to `anchor` (if any), returning the pieces as tuples.
+    fn run(h: &mut Horizon, line: &[(f64, f64)], anchor: Option<&[(f64, f64)]>) -> Vec<Vec<(f64, f64)>> {
+        let a = anchor.and_then(|a| Anchor::new(&pl(a)));
+        h.process(&pl(line), a.as_ref())
+            .into_iter()
+            .map(|p| p.into_iter().map(|v| (v.x, v.y)).collect())
+            .collect()
+    }
+
+    fn close(a: &[Vec<(f64, f64)>], b: &[Vec<(f64, f64)>]) -> bool {
+        a.len() == b.len()
+            && a.iter().zip(b).all(|(p, q)| {
+                p.len() == q.len()
+                    && p.iter()
+                        .zip(q)
+                        .all(|(u, v)| (u.0 - v.0).abs() < 1e-9 && (u.1 - v.1).abs() < 1e-9)
+            })
+    }
+
+    macro_rules! assert_pieces {
+        ($got:expr, $want:expr) => {{
+            let got = $got;
+            let want: Vec<Vec<(f64, f64)>> = $want;
+            assert!(close(&got, &want), "got  {got:?}\nwant {want:?}");
+        }};
+    }
+
+    /// A silhouette covering 0 ≤ y ≤ 2 over 0 ≤ x ≤ 10: two lines joined by surface.
+    fn band_0_2() -> Horizon {
+        let mut h = Horizon::new(0.01);
+        let l0 = [(0.0, 0.0), (10.0, 0.0)];
+        run(&mut h, &l0, None);
+        run(&mut h, &[(0.0, 2.0), (10.0, 2.0)], Some(&l0));
+        h
+    }
+
+    #[test]
+    fn first_line_is_drawn_whole() {
+        let mut h = Horizon::new(0.01);
+        let line = [(0.0, 1.0), (3.0, 2.0), (10.0, 0.5)];
+        assert_pieces!(run(&mut h, &line, None), vec![line.to_vec()]);
+    }
+
+    #[test]
+    fn above_below_and_inside() {
+        let mut h = band_0_2();
+        assert_eq!(h.covered_at(5.0), vec![(0.0, 2.0)]);
+        assert_pieces!(
+            run(&mut h.clone(), &[(0.0, 3.0), (10.0, 3.0)], None),
+            vec![vec![(0.0, 3.0), (10.0, 3.0)]]
+        );
+        assert_pieces!(
+            run(&mut h.clone(), &[(0.0, -1.0), (10.0, -1.0)], None),
+            vec![vec![(0.0, -1.0), (10.0, -1.0)]]
+        );
+        assert_pieces!(run(&mut h, &[(0.0, 1.0), (10.0, 1.5)], None), vec![]);
+    }
+
+    #[test]
+    fn one_crossing_is_exact() {
+        let mut h = band_0_2();
+        assert_pieces!(
+            run(&mut h, &[(0.0, 1.0), (10.0, 3.0)], None),
+            vec![vec![(5.0, 2.0), (10.0, 3.0)]]
+        );
+    }
+
+    #[test]
+    fn two_crossings() {
+        let mut h = band_0_2();
+        assert_pieces!(
+            run(&mut h, &[(0.0, 3.0), (5.0, 1.0), (10.0, 3.0)], None),
+            vec![vec![(0.0, 3.0), (2.5, 2.0)], vec![(7.5, 2.0), (10.0, 3.0)]]
+        );
+    }
+
+    #[test]
+    fn hidden_ends_but_visible_middle() {
+        // The seed's slide 9: both ends of the segment are hidden, yet between two
+        // breakpoints of the silhouette it rises above it.
+        let mut h = Horizon::new(0.01);
+        let floor = [(0.0, -5.0), (10.0, -5.0)];
+        run(&mut h, &floor, None);
+        run(&mut h, &[(0.0, 2.0), (5.0, 0.0), (10.0, 2.0)], Some(&floor));
+        assert_pieces!(
+            run(&mut h, &[(0.0, 1.0), (10.0, 1.0)], None),
+            vec![vec![(2.5, 1.0), (7.5, 1.0)]]
+        );
+    }
+
+    #[test]
+    fn touching_from_outside_stays_one_piece() {
+        let mut h = Horizon::new(0.01);
+        let floor = [(0.0, -5.0), (10.0, -5.0)];
+        run(&mut h, &floor, None);
+        run(&mut h, &[(0.0, 0.0), (5.0, 2.0), (10.0, 0.0)], Some(&floor));
+        assert_pieces!(
+            run(&mut h.clone(), &[(0.0, 2.0), (10.0, 2.0)], None),
+            vec![vec![(0.0, 2.0), (10.0, 2.0)]]
+        );
+        // Touching from inside: hidden.
+        assert_pieces!(run(&mut h, &[(0.0, -1.0), (5.0, 2.0), (10.0, -1.0)], None), vec![]);
+    }
+
+    #[test]
+    fn collinear_overlap_is_a_tie() {
+        let mut h = band_0_2();
+        assert_pieces!(run(&mut h.clone(), &[(0.0, 2.0), (10.0, 2.0)], None), vec![]);
+        assert_pieces!(
+            run(&mut h.clone(), &[(-5.0, 2.0), (5.0, 2.0)], None),
+            vec![vec![(-5.0, 2.0), (0.0, 2.0)]]
+        );
+        // Within the tolerance: still a tie; beyond it: drawn.
+        assert_pieces!(run(&mut h.clone(), &[(0.0, 2.005), (10.0, 2.005)], None), vec![]);
+        assert_pieces!(
+            run(&mut h, &[(0.0, 2.02), (10.0, 2.02)], None),
+            vec![vec![(0.0, 2.02), (10.0, 2.02)]]
+        );
+    }
+
+    #[test]
+    fn rising_out_of_a_tie_is_drawn_from_the_crossing() {
+        // Runs along the top bound, then leaves it: drawn from where it leaves, not from
+        // where it gets a tolerance away.
+        let mut h = band_0_2();
+        assert_pieces!(
+            run(&mut h, &[(0.0, 2.0), (4.0, 2.0), (10.0, 5.0)], None),
+            vec![vec![(4.0, 2.0), (10.0, 5.0)]]
+        );
+    }
+
+    #[test]
+    fn beyond_the_current_span() {
+        let mut h = band_0_2();
+        assert_pieces!(
+            run(&mut h, &[(5.0, 1.0), (15.0, 1.0)], None),
+            vec![vec![(10.0, 1.0), (15.0, 1.0)]]
+        );
+        // Now the span reaches 15, where that line alone covers y = 1: a line along it
+        // is a tie there and drawn only beyond.
+        assert_pieces!(
+            run(&mut h, &[(12.0, 1.0), (20.0, 1.0)], None),
+            vec![vec![(15.0, 1.0), (20.0, 1.0)]]
+        );
+    }
+
+    #[test]
+    fn right_to_left_lines_keep_their_direction() {
+        let mut h = band_0_2();
+        assert_pieces!(
+            run(&mut h, &[(10.0, 3.0), (0.0, 1.0)], None),
+            vec![vec![(10.0, 3.0), (5.0, 2.0)]]
+        );
+    }
+
+    #[test]
+    fn vertical_segment_against_the_silhouette() {
+        let mut h = band_0_2();
+        assert_pieces!(
+            run(&mut h.clone(), &[(5.0, 1.0), (5.0, 4.0)], None),
+            vec![vec![(5.0, 2.0), (5.0, 4.0)]]
+        );
+        // At a breakpoint of the silhouette, and crossing the whole band.
+        assert_pieces!(
+            run(&mut h, &[(10.0, -1.0), (10.0, 3.0)], None),
+            vec![vec![(10.0, -1.0), (10.0, 0.0)], vec![(10.0, 2.0), (10.0, 3.0)]]
+        );
+    }
+
+    #[test]
+    fn vertical_run_hides_itself_front_to_back() {
+        let mut h = Horizon::new(0.01);
+        assert_pieces!(
+            run(&mut h, &[(20.0, 0.0), (20.0, 3.0), (20.0, 1.0), (20.0, 5.0)], None),
+            vec![vec![(20.0, 0.0), (20.0, 3.0), (20.0, 5.0)]]
+        );
+        // It is remembered: a later vertical run at the same X is hidden by it.
+        assert_pieces!(
+            run(&mut h, &[(20.0, 4.0), (20.0, 6.0)], None),
+            vec![vec![(20.0, 5.0), (20.0, 6.0)]]
+        );
+        assert_eq!(h.covered_at(20.0), vec![(0.0, 6.0)]);
+    }
+
+    #[test]
+    fn vertical_then_slanted_line_at_the_same_x() {
+        let mut h = band_0_2();
+        run(&mut h, &[(5.0, 2.0), (5.0, 6.0)], None);
+        // A slanted line crosses x = 5 at a single point: the zero-width slab hides
+        // nothing of it.
+        assert_pieces!(
+            run(&mut h, &[(4.0, 3.0), (6.0, 3.0)], None),
+            vec![vec![(4.0, 3.0), (6.0, 3.0)]]
+        );
+    }
+
+    #[test]
+    fn hidden_lines_add_no_breakpoints() {
+        let mut h = band_0_2();
+        let before = h.breakpoints();
+        for i in 0..50 {
+            let y = 0.5 + 0.02 * i as f64;
+            let line: Vec<(f64, f64)> = (0..=20).map(|k| (k as f64 * 0.5, y)).collect();
+            assert!(run(&mut h, &line, None).is_empty());
+        }
+        assert_eq!(h.breakpoints(), before);
+    }
+
+    #[test]
+    fn a_hole_keeps_two_bands() {
+        // Two strips one above the other with nothing between: a line between them is
+        // seen through the gap.
+        let mut h = Horizon::new(0.01);
+        let a = [(0.0, 0.0), (10.0, 0.0)];
+        run(&mut h, &a, None);
+        run(&mut h, &[(0.0, 1.0), (10.0, 1.0)], Some(&a));
+        let c = [(0.0, 3.0), (10.0, 3.0)];
+        run(&mut h, &c, None);
+        run(&mut h, &[(0.0, 4.0), (10.0, 4.0)], Some(&c));
+        assert_eq!(h.covered_at(5.0), vec![(0.0, 1.0), (3.0, 4.0)]);
+        assert_pieces!(
+            run(&mut h, &[(0.0, 2.0), (10.0, 2.0)], None),
+            vec![vec![(0.0, 2.0), (10.0, 2.0)]]
+        );
+        // A line that leaves one band, crosses the gap and enters the other; on the way it
+        // touches the line y = 2 drawn just before (which covers only itself).
+        assert_pieces!(
+            run(&mut h, &[(0.0, 0.5), (10.0, 3.5)], None),
+            vec![vec![(5.0 / 3.0, 1.0), (5.0, 2.0), (25.0 / 3.0, 3.0)]]
+        );
+    }
+
+    #[test]
+    fn anchor_with_a_break_leaves_the_hole_open() {
+        let mut h = Horizon::new(0.01);
+        let a = [(0.0, 0.0), (4.0, 0.0), (f64::NAN, f64::NAN), (6.0, 0.0), (10.0, 0.0)];
+        run(&mut h, &a, None);
+        run(&mut h, &[(0.0, 2.0), (10.0, 2.0)], Some(&a));
+        assert_eq!(h.covered_at(2.0), vec![(0.0, 2.0)]);
+        assert_eq!(h.covered_at(5.0), vec![(2.0, 2.0)]);
+    }
+
+    #[test]
+    fn runs_split_where_x_turns() {
+        let r = runs(&pl(&[(0.0, 0.0), (1.0, 1.0), (1.0, 2.0), (0.5, 3.0), (0.5, 3.0)]));
+        assert_eq!(
+            r,
+            vec![
+                Run::Forward(pl(&[(0.0, 0.0), (1.0, 1.0)])),
+                Run::Vertical(pl(&[(1.0, 1.0), (1.0, 2.0)])),
+                Run::Backward(pl(&[(1.0, 2.0), (0.5, 3.0)])),
+            ]
+        );
+    }
+}
