@@ -23,6 +23,14 @@ impl Family {
             Family::Z => "z",
         }
     }
+
+    /// The other family.
+    pub fn other(self) -> Family {
+        match self {
+            Family::X => Family::Z,
+            Family::Z => Family::X,
+        }
+    }
 }
 
 /// One continuous visible run of a curve, as a polyline of at least two points.

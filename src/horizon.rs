@@ -934,7 +934,11 @@ mod tests {
     }
 
     /// Processes `line` anchored to `anchor` (if any), returning the pieces as tuples.
-    fn run(h: &mut Horizon, line: &[(f64, f64)], anchor: Option<&[(f64, f64)]>) -> Vec<Vec<(f64, f64)>> {
+    fn run(
+        h: &mut Horizon,
+        line: &[(f64, f64)],
+        anchor: Option<&[(f64, f64)]>,
+    ) -> Vec<Vec<(f64, f64)>> {
         let a = anchor.and_then(|a| Anchor::new(&pl(a)));
         h.process(&pl(line), a.as_ref())
             .into_iter()
@@ -1034,19 +1038,28 @@ mod tests {
             vec![vec![(0.0, 2.0), (10.0, 2.0)]]
         );
         // Touching from inside: hidden.
-        assert_pieces!(run(&mut h, &[(0.0, -1.0), (5.0, 2.0), (10.0, -1.0)], None), vec![]);
+        assert_pieces!(
+            run(&mut h, &[(0.0, -1.0), (5.0, 2.0), (10.0, -1.0)], None),
+            vec![]
+        );
     }
 
     #[test]
     fn collinear_overlap_is_a_tie() {
         let mut h = band_0_2();
-        assert_pieces!(run(&mut h.clone(), &[(0.0, 2.0), (10.0, 2.0)], None), vec![]);
+        assert_pieces!(
+            run(&mut h.clone(), &[(0.0, 2.0), (10.0, 2.0)], None),
+            vec![]
+        );
         assert_pieces!(
             run(&mut h.clone(), &[(-5.0, 2.0), (5.0, 2.0)], None),
             vec![vec![(-5.0, 2.0), (0.0, 2.0)]]
         );
         // Within the tolerance: still a tie; beyond it: drawn.
-        assert_pieces!(run(&mut h.clone(), &[(0.0, 2.005), (10.0, 2.005)], None), vec![]);
+        assert_pieces!(
+            run(&mut h.clone(), &[(0.0, 2.005), (10.0, 2.005)], None),
+            vec![]
+        );
         assert_pieces!(
             run(&mut h, &[(0.0, 2.02), (10.0, 2.02)], None),
             vec![vec![(0.0, 2.02), (10.0, 2.02)]]
@@ -1098,7 +1111,10 @@ mod tests {
         // At a breakpoint of the silhouette, and crossing the whole band.
         assert_pieces!(
             run(&mut h, &[(10.0, -1.0), (10.0, 3.0)], None),
-            vec![vec![(10.0, -1.0), (10.0, 0.0)], vec![(10.0, 2.0), (10.0, 3.0)]]
+            vec![
+                vec![(10.0, -1.0), (10.0, 0.0)],
+                vec![(10.0, 2.0), (10.0, 3.0)]
+            ]
         );
     }
 
@@ -1106,7 +1122,11 @@ mod tests {
     fn vertical_run_hides_itself_front_to_back() {
         let mut h = Horizon::new(0.01);
         assert_pieces!(
-            run(&mut h, &[(20.0, 0.0), (20.0, 3.0), (20.0, 1.0), (20.0, 5.0)], None),
+            run(
+                &mut h,
+                &[(20.0, 0.0), (20.0, 3.0), (20.0, 1.0), (20.0, 5.0)],
+                None
+            ),
             vec![vec![(20.0, 0.0), (20.0, 3.0), (20.0, 5.0)]]
         );
         // It is remembered: a later vertical run at the same X is hidden by it.
@@ -1168,7 +1188,13 @@ mod tests {
     #[test]
     fn anchor_with_a_break_leaves_the_hole_open() {
         let mut h = Horizon::new(0.01);
-        let a = [(0.0, 0.0), (4.0, 0.0), (f64::NAN, f64::NAN), (6.0, 0.0), (10.0, 0.0)];
+        let a = [
+            (0.0, 0.0),
+            (4.0, 0.0),
+            (f64::NAN, f64::NAN),
+            (6.0, 0.0),
+            (10.0, 0.0),
+        ];
         run(&mut h, &a, None);
         run(&mut h, &[(0.0, 2.0), (10.0, 2.0)], Some(&a));
         assert_eq!(h.covered_at(2.0), vec![(0.0, 2.0)]);
@@ -1177,7 +1203,13 @@ mod tests {
 
     #[test]
     fn runs_split_where_x_turns() {
-        let r = runs(&pl(&[(0.0, 0.0), (1.0, 1.0), (1.0, 2.0), (0.5, 3.0), (0.5, 3.0)]));
+        let r = runs(&pl(&[
+            (0.0, 0.0),
+            (1.0, 1.0),
+            (1.0, 2.0),
+            (0.5, 3.0),
+            (0.5, 3.0),
+        ]));
         assert_eq!(
             r,
             vec![

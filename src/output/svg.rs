@@ -1,1 +1,214 @@
-//! stub
+//! The drawing as SVG: a millimetre page, one `<path>` per visible run.
+//!
+//! The document structure comes from the `svg` crate, but every `d` string is built here
+//! from the `f64` page coordinates through [`fmt`]: the crate's path data is `f32`,
+//! which would lose precision on large pages and print numbers in its own way.
+//!
+//! The shared stroke style sits once on an enclosing `<g>` instead of on every path, and
+//! the path data uses the compact form `M10,20L11,21 12,22`, to keep files small.
+
+use std::io::{self, Write};
+
+use svg::node::element::{Group, Path};
+use svg::Document;
+
+use super::fmt::{self, SVG_DECIMALS};
+use crate::Drawing;
+
+/// Writes `drawing` as a standalone SVG document to `w`.
+pub fn write(drawing: &Drawing, w: &mut impl Write) -> io::Result<()> {
+    let width = fmt::fixed(drawing.page.width, SVG_DECIMALS);
+    let height = fmt::fixed(drawing.page.height, SVG_DECIMALS);
+
+    let mut group = Group::new()
+        .set("fill", "none")
+        .set("stroke", "black")
+        .set("stroke-width", fmt::fixed(drawing.pen_width, SVG_DECIMALS))
+        .set("stroke-linecap", "round")
+        .set("stroke-linejoin", "round");
+    for path in &drawing.paths {
+        // A lone moveto draws nothing, so a run with fewer than two points would only
+        // add bytes.
+        if path.points.len() < 2 {
+            continue;
+        }
+        group = group.add(Path::new().set("d", path_data(&path.points)));
+    }
+
+    let document = Document::new()
+        .set("xmlns", "http://www.w3.org/2000/svg")
+        .set("width", format!("{width}mm"))
+        .set("height", format!("{height}mm"))
+        .set("viewBox", format!("0 0 {width} {height}"))
+        .add(group);
+
+    w.write_all(document.to_string().as_bytes())?;
+    w.write_all(b"\n")?;
+    w.flush()
+}
+
+/// `M x,y L x,y x,y …` without optional whitespace: after `L` further pairs are implicit
+/// linetos, so each needs only a separating space.
+fn path_data(points: &[glam::DVec2]) -> String {
+    // About 16 bytes a point for typical page coordinates; one allocation per path.
+    let mut d = String::with_capacity(points.len() * 16 + 2);
+    for (i, p) in points.iter().enumerate() {
+        match i {
+            0 => d.push('M'),
+            1 => d.push('L'),
+            _ => d.push(' '),
+        }
+        fmt::push_fixed(&mut d, p.x, SVG_DECIMALS);
+        d.push(',');
+        fmt::push_fixed(&mut d, p.y, SVG_DECIMALS);
+    }
+    d
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{Family, Page};
+    use glam::DVec2;
+
+    fn drawing(paths: Vec<Vec<(f64, f64)>>) -> Drawing {
+        Drawing {
+            expression: "sin(x) * cos(z) & <x>".to_string(),
+            x_range: [-3.0, 3.0],
+            z_range: [-2.0, 2.0],
+            projection: [
+                [1.0, 0.0, 0.0, 105.0],
+                [0.0, -1.0, 0.5, 148.5],
+                [0.0, 0.0, 1.0, 0.0],
+            ],
+            page: Page {
+                width: 210.0,
+                height: 297.0,
+            },
+            pen_width: 0.35,
+            paths: paths
+                .into_iter()
+                .enumerate()
+                .map(|(i, pts)| crate::Path {
+                    family: if i % 2 == 0 { Family::X } else { Family::Z },
+                    at: i as f64 * 0.25,
+                    points: pts.into_iter().map(|(x, y)| DVec2::new(x, y)).collect(),
+                })
+                .collect(),
+        }
+    }
+
+    fn render(d: &Drawing) -> String {
+        let mut out = Vec::new();
+        write(d, &mut out).unwrap();
+        String::from_utf8(out).unwrap()
+    }
+
+    /// The `d` attribute of every `<path`, in order.
+    fn path_data_of(svg: &str) -> Vec<&str> {
+        svg.split("<path")
+            .skip(1)
+            .map(|rest| {
+                let start = rest.find("d=\"").unwrap() + 3;
+                let len = rest[start..].find('"').unwrap();
+                &rest[start..start + len]
+            })
+            .collect()
+    }
+
+    #[test]
+    fn document_and_paths() {
+        let d = drawing(vec![
+            vec![(10.0, 20.0), (11.0, 21.0), (12.0, 22.0)],
+            vec![(0.12345, 296.9996), (209.99951, 0.0004)],
+            vec![(5.0, 5.0)],
+        ]);
+        let svg = render(&d);
+        assert!(svg.starts_with("<svg "));
+        assert!(svg.ends_with("</svg>\n"));
+        assert!(svg.contains(r#"xmlns="http://www.w3.org/2000/svg""#));
+        assert!(svg.contains(r#"width="210mm""#));
+        assert!(svg.contains(r#"height="297mm""#));
+        assert!(svg.contains(r#"viewBox="0 0 210 297""#));
+        assert_eq!(svg.matches("<g ").count(), 1);
+        for style in [
+            r#"fill="none""#,
+            r#"stroke="black""#,
+            r#"stroke-width="0.35""#,
+            r#"stroke-linecap="round""#,
+            r#"stroke-linejoin="round""#,
+        ] {
+            assert_eq!(svg.matches(style).count(), 1, "{style}");
+        }
+        // The single-point run is skipped.
+        assert_eq!(svg.matches("<path").count(), 2);
+        assert_eq!(
+            path_data_of(&svg),
+            ["M10,20L11,21 12,22", "M0.123,297L210,0"]
+        );
+    }
+
+    #[test]
+    fn fractional_page() {
+        let mut d = drawing(vec![]);
+        d.page = Page {
+            width: 215.9,
+            height: 279.4,
+        };
+        d.pen_width = 0.5;
+        let svg = render(&d);
+        assert!(svg.contains(r#"width="215.9mm""#));
+        assert!(svg.contains(r#"height="279.4mm""#));
+        assert!(svg.contains(r#"viewBox="0 0 215.9 279.4""#));
+        assert!(svg.contains(r#"stroke-width="0.5""#));
+        assert_eq!(svg.matches("<path").count(), 0);
+    }
+
+    #[test]
+    fn numbers_are_clean() {
+        let paths = (0..50)
+            .map(|i| {
+                (0..40)
+                    .map(|j| {
+                        let t = (i * 40 + j) as f64;
+                        ((t * 0.618_033_988_7) % 210.0, (t * 1.324_717_957_2) % 297.0)
+                    })
+                    .collect()
+            })
+            .collect();
+        let svg = render(&drawing(paths));
+        assert!(!svg.contains("NaN"));
+        assert!(!svg.contains("inf"));
+        assert!(!svg.contains("-0"));
+        let data = path_data_of(&svg);
+        assert_eq!(data.len(), 50);
+        for d in data {
+            for number in d.split(['M', 'L', ' ', ',']).filter(|s| !s.is_empty()) {
+                let value: f64 = number.parse().unwrap();
+                assert!(value.is_finite());
+                if let Some((_, frac)) = number.split_once('.') {
+                    assert!(frac.len() <= 3, "{number}");
+                    assert!(!frac.ends_with('0'), "{number}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn same_bytes_twice() {
+        let d = drawing(vec![
+            vec![(1.0 / 3.0, 2.0 / 3.0), (100.0 / 7.0, 200.0 / 9.0)],
+            vec![(50.5, 60.25), (70.125, 80.0625), (1.0, 1.0)],
+        ]);
+        assert_eq!(render(&d), render(&d));
+    }
+
+    #[test]
+    #[ignore = "size measurement; run with --ignored"]
+    fn size_1000_paths_of_200_points() {
+        let svg = render(&crate::output::json::tests::big_drawing());
+        assert_eq!(svg.matches("<path").count(), 1000);
+        // About 16 bytes a point at three decimals on an A3 page.
+        assert!(svg.len() < 1000 * 200 * 17, "{} bytes", svg.len());
+    }
+}

@@ -1,0 +1,276 @@
+//! The command line: clap types and the parsers of their values.
+
+use std::path::PathBuf;
+
+use clap::{Parser, ValueEnum};
+use horizon::output::Format;
+use horizon::{Lines, Page};
+
+/// Hidden-line-free wireframes of y = f(x, z) for pen plotters.
+///
+/// Samples the expression on a grid, projects it with the view and removes hidden lines
+/// with the exact horizon-line algorithm, then writes SVG (millimetre page), HPGL
+/// (40 units per mm) or JSON.
+///
+/// View convention: at azimuth 0 you stand on the -z side looking toward +z, x to your
+/// right; azimuth 90 puts you on the -x side looking toward +x. Elevation is the angle
+/// above the horizon: 30 looks down at the surface, -30 up at its underside, 90 straight
+/// down.
+#[derive(Debug, Parser)]
+#[command(name = "horizon", version, about, long_about = None, after_help = EXAMPLES)]
+pub struct Cli {
+    /// The expression in x and z (meval syntax: + - * / % ^, sin cos tan exp ln sqrt abs
+    /// floor ceil round signum min max atan2 …, constants pi and e); a leading `y =` is
+    /// accepted.
+    #[arg(allow_hyphen_values = true, value_name = "EXPR")]
+    pub expr: String,
+
+    /// The x range, MIN:MAX.
+    #[arg(long, value_name = "MIN:MAX", default_value = "-3:3", value_parser = parse_range, allow_hyphen_values = true)]
+    pub x_range: (f64, f64),
+
+    /// The z range, MIN:MAX.
+    #[arg(long, value_name = "MIN:MAX", default_value = "-3:3", value_parser = parse_range, allow_hyphen_values = true)]
+    pub z_range: (f64, f64),
+
+    /// Samples N (square) or NXxNZ: NX along x (NX z-lines), NZ along z (NZ x-lines),
+    /// both ends included.
+    #[arg(long, value_name = "N|NXxNZ", default_value = "40", value_parser = parse_grid)]
+    pub grid: (usize, usize),
+
+    /// Which lines to draw: x (constant z), z (constant x) or both (the wireframe).
+    #[arg(long, value_enum, default_value_t = LinesArg::Both)]
+    pub lines: LinesArg,
+
+    /// The view AZ,EL in degrees: azimuth about the vertical axis, elevation above the
+    /// horizon (see above).
+    #[arg(long, value_name = "AZ,EL", default_value = "30,30", value_parser = parse_view, allow_hyphen_values = true)]
+    pub view: (f64, f64),
+
+    /// Output file; `-` or absent: standard output.
+    #[arg(short, long, value_name = "FILE")]
+    pub output: Option<PathBuf>,
+
+    /// Output format; default: from the file extension (.svg, .hpgl/.plt/.hpg, .json),
+    /// else svg.
+    #[arg(short, long, value_enum)]
+    pub format: Option<FormatArg>,
+
+    /// Page: A5, A4, A3, A2, A1, A0, letter, legal, tabloid, or WxH in millimetres.
+    #[arg(long, value_name = "SIZE", default_value = "A4", value_parser = parse_page)]
+    pub page: Page,
+
+    /// Margin on every side, millimetres.
+    #[arg(long, value_name = "MM", default_value_t = 10.0)]
+    pub margin: f64,
+
+    /// Pen width in millimetres (the SVG stroke width).
+    #[arg(long, value_name = "MM", default_value_t = 0.3)]
+    pub pen_width: f64,
+
+    /// Height of the surface's box relative to its half-width: the samples' y extent is
+    /// drawn from -H to +H while x and z run from -1 to 1.
+    #[arg(long, value_name = "H", default_value_t = 0.5)]
+    pub height: f64,
+
+    /// Print what the run did (counts, silhouette size, length drawn, times) to standard
+    /// error.
+    #[arg(long)]
+    pub stats: bool,
+}
+
+const EXAMPLES: &str = "Examples:
+  horizon 'sin(x)*cos(z)' -o wave.svg
+  horizon 'y = exp(-(x^2+z^2))' --x-range -2:2 --z-range -2:2 --grid 60 --view 40,25 -o bump.hpgl
+  horizon '-x^2+z' --x-range -3:3 --view -40,-20 --lines x -f json";
+
+/// `--lines` values.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum LinesArg {
+    /// Curves of constant z.
+    X,
+    /// Curves of constant x.
+    Z,
+    /// Both families.
+    Both,
+}
+
+impl From<LinesArg> for Lines {
+    fn from(l: LinesArg) -> Lines {
+        match l {
+            LinesArg::X => Lines::X,
+            LinesArg::Z => Lines::Z,
+            LinesArg::Both => Lines::Both,
+        }
+    }
+}
+
+/// `--format` values.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum FormatArg {
+    /// SVG, millimetre page.
+    Svg,
+    /// HP-GL, plotter units.
+    Hpgl,
+    /// JSON with projection and paths.
+    Json,
+}
+
+impl From<FormatArg> for Format {
+    fn from(f: FormatArg) -> Format {
+        match f {
+            FormatArg::Svg => Format::Svg,
+            FormatArg::Hpgl => Format::Hpgl,
+            FormatArg::Json => Format::Json,
+        }
+    }
+}
+
+/// The format for an output path: by extension, else SVG.
+pub fn format_for(path: Option<&std::path::Path>) -> Format {
+    let ext = path
+        .and_then(|p| p.extension())
+        .and_then(|e| e.to_str())
+        .map(|e| e.to_ascii_lowercase());
+    match ext.as_deref() {
+        Some("hpgl" | "hpg" | "plt" | "hgl") => Format::Hpgl,
+        Some("json") => Format::Json,
+        _ => Format::Svg,
+    }
+}
+
+fn number(s: &str, what: &str) -> Result<f64, String> {
+    let t = s.trim();
+    let v: f64 = t
+        .parse()
+        .map_err(|_| format!("`{t}` is not a number (in {what})"))?;
+    if !v.is_finite() {
+        return Err(format!("`{t}` is not a finite number (in {what})"));
+    }
+    Ok(v)
+}
+
+/// `MIN:MAX`, finite, MIN < MAX.
+pub fn parse_range(s: &str) -> Result<(f64, f64), String> {
+    let (a, b) = s
+        .split_once(':')
+        .ok_or_else(|| format!("expected MIN:MAX, got `{s}`"))?;
+    let (lo, hi) = (number(a, "MIN")?, number(b, "MAX")?);
+    if lo > hi {
+        return Err(format!("the range {lo}:{hi} is reversed; write {hi}:{lo}"));
+    }
+    if lo == hi {
+        return Err(format!("the range {lo}:{hi} has zero width"));
+    }
+    Ok((lo, hi))
+}
+
+/// `N` or `NXxNZ`.
+pub fn parse_grid(s: &str) -> Result<(usize, usize), String> {
+    let t = s.trim();
+    let one = |p: &str| -> Result<usize, String> {
+        p.trim()
+            .parse::<usize>()
+            .map_err(|_| format!("`{}` is not a whole number of samples", p.trim()))
+    };
+    let (nx, nz) = match t.split_once(['x', 'X']) {
+        Some((a, b)) => (one(a)?, one(b)?),
+        None => {
+            let n = one(t)?;
+            (n, n)
+        }
+    };
+    horizon::grid::check_size(nx, nz).map_err(|e| match e {
+        horizon::Error::Setting { reason, .. } => reason,
+        other => other.to_string(),
+    })?;
+    Ok((nx, nz))
+}
+
+/// `AZ,EL` in degrees.
+pub fn parse_view(s: &str) -> Result<(f64, f64), String> {
+    let (a, b) = s
+        .split_once(',')
+        .ok_or_else(|| format!("expected AZ,EL in degrees, got `{s}`"))?;
+    let (az, el) = (number(a, "AZ")?, number(b, "EL")?);
+    horizon::view::View::new(az, el).map_err(|e| match e {
+        horizon::Error::Setting { reason, .. } => reason,
+        other => other.to_string(),
+    })?;
+    Ok((az, el))
+}
+
+/// A page name or `WxH` in millimetres.
+pub fn parse_page(s: &str) -> Result<Page, String> {
+    let t = s.trim();
+    let named = match t.to_ascii_lowercase().as_str() {
+        "a5" => Some((148.0, 210.0)),
+        "a4" => Some((210.0, 297.0)),
+        "a3" => Some((297.0, 420.0)),
+        "a2" => Some((420.0, 594.0)),
+        "a1" => Some((594.0, 841.0)),
+        "a0" => Some((841.0, 1189.0)),
+        "letter" => Some((215.9, 279.4)),
+        "legal" => Some((215.9, 355.6)),
+        "tabloid" => Some((279.4, 431.8)),
+        _ => None,
+    };
+    let (width, height) = match named {
+        Some(wh) => wh,
+        None => {
+            let (a, b) = t.split_once(['x', 'X']).ok_or_else(|| {
+                format!("`{t}` is no page: use A5..A0, letter, legal, tabloid or WxH in mm")
+            })?;
+            (number(a, "page width")?, number(b, "page height")?)
+        }
+    };
+    if width <= 0.0 || height <= 0.0 {
+        return Err(format!("page {width}x{height} mm has no area"));
+    }
+    Ok(Page { width, height })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ranges() {
+        assert_eq!(parse_range("-3:3"), Ok((-3.0, 3.0)));
+        assert_eq!(parse_range(" 1e-12 : 2e-12 "), Ok((1e-12, 2e-12)));
+        assert!(parse_range("3:-3").unwrap_err().contains("reversed"));
+        assert!(parse_range("1:1").unwrap_err().contains("zero width"));
+        assert!(parse_range("a:1").unwrap_err().contains("not a number"));
+        assert!(parse_range("nan:1").unwrap_err().contains("finite"));
+        assert!(parse_range("1e999:1").unwrap_err().contains("finite"));
+        assert!(parse_range("1").unwrap_err().contains("MIN:MAX"));
+    }
+
+    #[test]
+    fn grids() {
+        assert_eq!(parse_grid("40"), Ok((40, 40)));
+        assert_eq!(parse_grid("2x1000"), Ok((2, 1000)));
+        assert!(parse_grid("1x5").unwrap_err().contains("at least 2"));
+        assert!(parse_grid("1000000x1000000").unwrap_err().contains("memory"));
+        assert!(parse_grid("ten").is_err());
+    }
+
+    #[test]
+    fn views_and_pages() {
+        assert_eq!(parse_view("-40,-20"), Ok((-40.0, -20.0)));
+        assert!(parse_view("0,91").unwrap_err().contains("elevation"));
+        assert_eq!(parse_page("a3").unwrap().width, 297.0);
+        assert_eq!(parse_page("100x50").unwrap().height, 50.0);
+        assert!(parse_page("0x50").is_err());
+        assert!(parse_page("B5").is_err());
+    }
+
+    #[test]
+    fn formats_from_extensions() {
+        use std::path::Path;
+        assert_eq!(format_for(Some(Path::new("a.HPGL"))), Format::Hpgl);
+        assert_eq!(format_for(Some(Path::new("a.json"))), Format::Json);
+        assert_eq!(format_for(Some(Path::new("a"))), Format::Svg);
+        assert_eq!(format_for(None), Format::Svg);
+    }
+}

@@ -1,0 +1,120 @@
+//! The `horizon` binary: parse the command line, run the pipeline, map errors to exit codes.
+//!
+//! Exit codes: 0 success, 2 bad input (including an output path that cannot be written).
+//! An output file is written to a temporary file beside it and renamed into place only
+//! when complete, so a failed run never leaves a half-written or clobbered file.
+#![forbid(unsafe_code)]
+
+mod cli;
+
+use std::io::Write;
+use std::path::Path;
+use std::process::ExitCode;
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use clap::Parser;
+
+use horizon::expr::Expression;
+use horizon::output::{self, Format};
+use horizon::scene::{plot_with_stats, Scene};
+use horizon::view::View;
+
+fn main() -> ExitCode {
+    let args = cli::Cli::parse();
+    match run(&args) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn run(args: &cli::Cli) -> Result<()> {
+    let t0 = Instant::now();
+    let expression = Expression::parse(&args.expr)?;
+    let t_parse = t0.elapsed();
+    let mut scene = Scene::new(expression);
+    scene.x_range = args.x_range;
+    scene.z_range = args.z_range;
+    scene.grid = args.grid;
+    scene.lines = args.lines.into();
+    scene.view = View::new(args.view.0, args.view.1)?;
+    scene.page = args.page;
+    scene.margin = args.margin;
+    scene.pen_width = args.pen_width;
+    scene.height = args.height;
+
+    let t1 = Instant::now();
+    let (drawing, stats) = plot_with_stats(&scene)?;
+    let t_plot = t1.elapsed();
+
+    let out = args.output.as_deref().filter(|p| p.as_os_str() != "-");
+    let format: Format = args
+        .format
+        .map(Into::into)
+        .unwrap_or_else(|| cli::format_for(out));
+    let t2 = Instant::now();
+    match out {
+        None => {
+            let stdout = std::io::stdout();
+            let mut w = std::io::BufWriter::new(stdout.lock());
+            output::write(&drawing, format, &mut w).context("cannot write to standard output")?;
+            w.flush().context("cannot write to standard output")?;
+        }
+        Some(path) => write_atomically(path, |w| output::write(&drawing, format, w))?,
+    }
+    let t_write = t2.elapsed();
+    if args.stats {
+        eprintln!(
+            "parse {:.3} ms, plot {:.3} ms, write {:.3} ms\n\
+             segments in {}, drawn {}, paths {}, drawn length {:.1} mm, silhouette peak {} bands",
+            t_parse.as_secs_f64() * 1e3,
+            t_plot.as_secs_f64() * 1e3,
+            t_write.as_secs_f64() * 1e3,
+            stats.segments_in,
+            stats.segments_drawn,
+            drawing.paths.len(),
+            stats.drawn_length,
+            stats.peak_breakpoints,
+        );
+    }
+    Ok(())
+}
+
+/// Writes through `write` into a temporary file beside `path`, then renames it over
+/// `path`; on any failure the temporary file is removed and `path` is left as it was.
+fn write_atomically(
+    path: &Path,
+    write: impl FnOnce(&mut std::io::BufWriter<std::fs::File>) -> std::io::Result<()>,
+) -> Result<()> {
+    let name = path
+        .file_name()
+        .with_context(|| format!("output path {} names no file", path.display()))?;
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    if path.is_dir() {
+        anyhow::bail!("output path {} is a directory", path.display());
+    }
+    let tmp = dir.join(format!(
+        ".{}.{}.tmp",
+        name.to_string_lossy(),
+        std::process::id()
+    ));
+    let result = (|| -> std::io::Result<()> {
+        let file = std::fs::File::create(&tmp)?;
+        let mut w = std::io::BufWriter::new(file);
+        write(&mut w)?;
+        w.flush()?;
+        w.into_inner().map_err(|e| e.into_error())?.sync_all()?;
+        std::fs::rename(&tmp, path)
+    })();
+    if let Err(e) = result {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(e).with_context(|| format!("cannot write {}", path.display()));
+    }
+    Ok(())
+}
