@@ -17,7 +17,7 @@ use horizon::{Lines, Page};
 /// above the horizon: 30 looks down at the surface, -30 up at its underside, 90 straight
 /// down.
 #[derive(Debug, Parser)]
-#[command(name = "horizon", version, about, long_about = None, after_help = EXAMPLES)]
+#[command(name = "horizon", version, after_help = EXAMPLES)]
 pub struct Cli {
     /// The expression in x and z (meval syntax: + - * / % ^, sin cos tan exp ln sqrt abs
     /// floor ceil round signum min max atan2 …, constants pi and e); a leading `y =` is
@@ -251,7 +251,9 @@ mod tests {
         assert_eq!(parse_grid("40"), Ok((40, 40)));
         assert_eq!(parse_grid("2x1000"), Ok((2, 1000)));
         assert!(parse_grid("1x5").unwrap_err().contains("at least 2"));
-        assert!(parse_grid("1000000x1000000").unwrap_err().contains("memory"));
+        assert!(parse_grid("1000000x1000000")
+            .unwrap_err()
+            .contains("memory"));
         assert!(parse_grid("ten").is_err());
     }
 

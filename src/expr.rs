@@ -310,7 +310,6 @@ fn compile(
     tokens: &[Token],
     operand_starts: &[usize],
 ) -> std::result::Result<Vec<Op>, (String, usize)> {
-    let internal = internal_error;
     let mut ops: Vec<Op> = Vec::with_capacity(rpn.len());
     // One entry per value on the stack: Some(v) if it is the constant v, which is then
     // exactly the last Const op of the entries above it.
@@ -337,9 +336,9 @@ fn compile(
                         Some("z") => Op::Z,
                         Some("pi") => Op::Const(std::f64::consts::PI),
                         Some("e") => Op::Const(std::f64::consts::E),
-                        _ => return Err(internal()),
+                        _ => return Err(internal_error()),
                     },
-                    _ => return Err(internal()),
+                    _ => return Err(internal_error()),
                 };
                 stack.push(match op {
                     Op::Const(v) => Some(v),
@@ -349,7 +348,7 @@ fn compile(
             }
             Token::Unary(Operation::Plus) => {
                 if stack.is_empty() {
-                    return Err(internal());
+                    return Err(internal_error());
                 }
             }
             Token::Unary(Operation::Minus) => push_unary(&mut ops, &mut stack, Unary::Neg)?,
@@ -365,23 +364,23 @@ fn compile(
                 push_binary(&mut ops, &mut stack, b)?;
             }
             Token::Func(tag, Some(n)) => {
-                let name = original_name(tag, tokens).ok_or_else(internal)?;
+                let name = original_name(tag, tokens).ok_or_else(internal_error)?;
                 match (name, *n) {
                     ("atan2", 2) => push_binary(&mut ops, &mut stack, Binary::Atan2)?,
                     ("max", n) if n >= 1 => push_fold(&mut ops, &mut stack, n, true)?,
                     ("min", n) if n >= 1 => push_fold(&mut ops, &mut stack, n, false)?,
                     (name, 1) => {
-                        let u = Unary::from_name(name).ok_or_else(internal)?;
+                        let u = Unary::from_name(name).ok_or_else(internal_error)?;
                         push_unary(&mut ops, &mut stack, u)?;
                     }
-                    _ => return Err(internal()),
+                    _ => return Err(internal_error()),
                 }
             }
-            _ => return Err(internal()),
+            _ => return Err(internal_error()),
         }
     }
     if stack.len() != 1 {
-        return Err(internal());
+        return Err(internal_error());
     }
     Ok(ops)
 }
@@ -427,7 +426,12 @@ fn push_binary(ops: &mut Vec<Op>, stack: &mut Vec<Option<f64>>, b: Binary) -> Co
     Ok(())
 }
 
-fn push_fold(ops: &mut Vec<Op>, stack: &mut Vec<Option<f64>>, n: usize, max: bool) -> CompileResult {
+fn push_fold(
+    ops: &mut Vec<Op>,
+    stack: &mut Vec<Option<f64>>,
+    n: usize,
+    max: bool,
+) -> CompileResult {
     let Some(base) = stack.len().checked_sub(n) else {
         return Err(internal_error());
     };
@@ -479,40 +483,54 @@ fn stack_depth(program: &[Op]) -> Option<usize> {
 // ---------------------------------------------------------------------------------------
 // Evaluation
 
+/// `stack` must hold at least the program's depth. The top of the stack is kept in a local,
+/// out of memory, since most operations only touch it.
 fn run_scalar(program: &[Op], stack: &mut [f64], x: f64, z: f64) -> f64 {
+    // The values are stack[1..sp] and then `top`; stack[0] receives the meaningless initial
+    // `top` on the first push, which keeps push branch-free.
+    let mut top = f64::NAN;
     let mut sp = 0usize;
     for op in program {
         match *op {
             Op::Const(c) => {
-                stack[sp] = c;
+                stack[sp] = top;
                 sp += 1;
+                top = c;
             }
             Op::X => {
-                stack[sp] = x;
+                stack[sp] = top;
                 sp += 1;
+                top = x;
             }
             Op::Z => {
-                stack[sp] = z;
+                stack[sp] = top;
                 sp += 1;
+                top = z;
             }
-            Op::Unary(u) => stack[sp - 1] = u.apply(stack[sp - 1]),
+            Op::Unary(u) => top = u.apply(top),
             Op::Binary(b) => {
                 sp -= 1;
-                stack[sp - 1] = b.apply(stack[sp - 1], stack[sp]);
+                top = b.apply(stack[sp], top);
             }
             Op::Max(n) => {
-                let base = sp - n;
-                stack[base] = stack[base..sp].iter().fold(f64::NEG_INFINITY, |m, &v| max_step(m, v));
-                sp = base + 1;
+                let base = sp + 1 - n;
+                let m = stack[base..sp]
+                    .iter()
+                    .fold(f64::NEG_INFINITY, |m, &v| max_step(m, v));
+                top = max_step(m, top);
+                sp = base;
             }
             Op::Min(n) => {
-                let base = sp - n;
-                stack[base] = stack[base..sp].iter().fold(f64::INFINITY, |m, &v| min_step(m, v));
-                sp = base + 1;
+                let base = sp + 1 - n;
+                let m = stack[base..sp]
+                    .iter()
+                    .fold(f64::INFINITY, |m, &v| min_step(m, v));
+                top = min_step(m, top);
+                sp = base;
             }
         }
     }
-    stack[0]
+    top
 }
 
 /// Where a value on the row stack lives. A buffer value at stack position p is always in
@@ -597,7 +615,10 @@ fn run_block(
                     (Val::Scalar(l), Val::Scalar(r)) => Val::Scalar(b.apply(l, r)),
                     _ => {
                         let (out, upper) = split(scratch, chunk, p, xc.len());
-                        let (a, b2) = (arg(l, p, p, xc, upper, chunk), arg(r, p + 1, p, xc, upper, chunk));
+                        let (a, b2) = (
+                            arg(l, p, p, xc, upper, chunk),
+                            arg(r, p + 1, p, xc, upper, chunk),
+                        );
                         b.apply_row(out, a, b2);
                         Val::Buffer
                     }
@@ -612,8 +633,7 @@ fn run_block(
                 // Leading scalar arguments fold to a scalar; from the first varying one on,
                 // the accumulator is buffer p. Either way the steps are meval's, in its order.
                 let mut acc = Val::Scalar(init);
-                for q in p..p + k {
-                    let v = vals[q];
+                for (q, &v) in vals.iter().enumerate().skip(p) {
                     acc = match (acc, v) {
                         (Val::Scalar(a), Val::Scalar(s)) => Val::Scalar(step(a, s)),
                         (acc, v) => {
@@ -815,12 +835,13 @@ fn describe_unexpected(src: &str, byte: usize) -> (String, usize) {
                 if let Err(e_pos) = scan_number(src.as_bytes(), byte) {
                     let number = &src[byte..=e_pos];
                     let mantissa = &src[byte..e_pos];
+                    let hint = if number.ends_with('e') {
+                        format!(" (write `{mantissa}*e` to multiply by e)")
+                    } else {
+                        String::new()
+                    };
                     return (
-                        format!(
-                            "number `{number}` has no digits after the exponent `{}` \
-                             (write `{mantissa}*e` to multiply by e)",
-                            &src[e_pos..=e_pos]
-                        ),
+                        format!("number `{number}` has no digits in its exponent{hint}"),
                         e_pos,
                     );
                 }
@@ -1093,7 +1114,10 @@ mod tests {
         assert_eq!(err("  y = x + qq * qq").1, 10);
         // Not the `q` inside `sqrt`: the first whole identifier `q`.
         assert_eq!(err("sqrt(x) + z + q").1, 14);
-        assert_eq!(err("zq + q").0, "unknown variable `zq`: the variables are x and z, the constants pi and e");
+        assert_eq!(
+            err("zq + q").0,
+            "unknown variable `zq`: the variables are x and z, the constants pi and e"
+        );
         assert_eq!(err("X").0, "unknown variable `X`: did you mean `x`?");
         assert_eq!(err("2*PI").0, "unknown variable `PI`: did you mean `pi`?");
         assert_eq!(
@@ -1110,11 +1134,11 @@ mod tests {
             err("log(x)"),
             ("unknown function `log`: did you mean `ln`?".to_string(), 0)
         );
+        assert_eq!(err("x + foo(z)"), ("unknown function `foo`".to_string(), 4));
         assert_eq!(
-            err("x + foo(z)"),
-            ("unknown function `foo`".to_string(), 4)
+            err("Sin(x)").0,
+            "unknown function `Sin`: did you mean `sin`?"
         );
-        assert_eq!(err("Sin(x)").0, "unknown function `Sin`: did you mean `sin`?");
         assert_eq!(
             err("sinn(x)").0,
             "unknown function `sinn`: did you mean one of `sin`, `sinh`?"
@@ -1183,11 +1207,17 @@ mod tests {
         );
         assert_eq!(err("(x)(z)").1, 3);
         assert_eq!(err("x+"), ("missing operand at the end".to_string(), 2));
-        assert_eq!(err("y = x *   "), ("missing operand at the end".to_string(), 7));
+        assert_eq!(
+            err("y = x *   "),
+            ("missing operand at the end".to_string(), 7)
+        );
         assert_eq!(err("sin("), ("missing operand at the end".to_string(), 4));
         assert_eq!(err("*x"), ("missing operand before `*`".to_string(), 0));
         assert_eq!(err("x+*z"), ("missing operand before `*`".to_string(), 2));
-        assert_eq!(err("max(x,,z)"), ("missing operand before `,`".to_string(), 6));
+        assert_eq!(
+            err("max(x,,z)"),
+            ("missing operand before `,`".to_string(), 6)
+        );
         assert_eq!(
             err("x, z"),
             (
@@ -1205,11 +1235,14 @@ mod tests {
         assert_eq!(
             err("2e + x"),
             (
-                "number `2e` has no digits after the exponent `e` (write `2*e` to multiply \
-                 by e)"
+                "number `2e` has no digits in its exponent (write `2*e` to multiply by e)"
                     .to_string(),
                 1
             )
+        );
+        assert_eq!(
+            err("x * 1.5E+"),
+            ("number `1.5E` has no digits in its exponent".to_string(), 7)
         );
         assert_eq!(
             err(".5"),
@@ -1222,7 +1255,10 @@ mod tests {
         assert_eq!(err("y == x"), ("unexpected character `=`".to_string(), 3));
         assert_eq!(err("x × z"), ("unexpected character `×`".to_string(), 2));
         assert_eq!(err("é"), ("unexpected character `é`".to_string(), 0));
-        assert_eq!(err("x\u{a0}+ z"), ("unexpected character `\u{a0}`".to_string(), 1));
+        assert_eq!(
+            err("x\u{a0}+ z"),
+            ("unexpected character `\u{a0}`".to_string(), 1)
+        );
     }
 
     #[test]
@@ -1236,7 +1272,10 @@ mod tests {
             )
         );
         let parens = "(".repeat(100_000);
-        assert_eq!(err(&parens).0, "the expression is longer than 10000 characters");
+        assert_eq!(
+            err(&parens).0,
+            "the expression is longer than 10000 characters"
+        );
         // Padding does not count.
         let padded = format!("  {}x  ", "x+".repeat(MAX_EXPRESSION_CHARS / 2 - 1));
         parse(&padded);
@@ -1303,7 +1342,20 @@ mod tests {
 
     #[test]
     fn every_builtin_matches_std_and_meval() {
-        let pts = [-2.5, -1.0, -0.5, -0.0, 0.0, 0.3, 0.5, 1.0, 1.5, 2.5, 10.0, f64::NAN];
+        let pts = [
+            -2.5,
+            -1.0,
+            -0.5,
+            -0.0,
+            0.0,
+            0.3,
+            0.5,
+            1.0,
+            1.5,
+            2.5,
+            10.0,
+            f64::NAN,
+        ];
         for name in UNARY_NAMES {
             let e = parse(&format!("{name}(x)"));
             let f = Unary::from_name(name).unwrap();
@@ -1320,7 +1372,13 @@ mod tests {
         let points: Vec<(f64, f64)> = pts.iter().flat_map(|&x| pts.map(|z| (x, z))).collect();
         let mut sources: Vec<String> = UNARY_NAMES
             .iter()
-            .flat_map(|f| [format!("{f}(x)"), format!("{f}(z * 0.5)"), format!("{f}(-1.5)")])
+            .flat_map(|f| {
+                [
+                    format!("{f}(x)"),
+                    format!("{f}(z * 0.5)"),
+                    format!("{f}(-1.5)"),
+                ]
+            })
             .collect();
         sources.extend(
             [
@@ -1375,7 +1433,10 @@ mod tests {
         assert_eq!(e.program.len(), 1);
         assert_eq!(e.depth, 1);
         let e = parse("x * (2 + 3)");
-        assert_eq!(e.program, vec![Op::X, Op::Const(5.0), Op::Binary(Binary::Mul)]);
+        assert_eq!(
+            e.program,
+            vec![Op::X, Op::Const(5.0), Op::Binary(Binary::Mul)]
+        );
     }
 
     #[test]
@@ -1400,8 +1461,8 @@ mod tests {
         }
     }
 
-    fn expression_strategy() -> impl Strategy<Value = String> {
-        let leaf = prop_oneof![
+    fn leaf_strategy() -> BoxedStrategy<String> {
+        prop_oneof![
             Just("x".to_string()),
             Just("z".to_string()),
             Just("pi".to_string()),
@@ -1409,33 +1470,77 @@ mod tests {
             (0u32..20).prop_map(|n| n.to_string()),
             prop::sample::select(vec!["0.5", "2.5", "1e3", "1e308", "1e-300", "2.", "1e999"])
                 .prop_map(String::from),
+        ]
+        .boxed()
+    }
+
+    /// Expressions of the grammar up to `depth` levels, written with or without redundant
+    /// parentheses so that meval's precedence rules decide the structure.
+    fn expression_of_depth(depth: u32) -> BoxedStrategy<String> {
+        if depth == 0 {
+            return leaf_strategy();
+        }
+        let inner = expression_of_depth(depth - 1);
+        let composite = prop_oneof![
+            3 => (
+                inner.clone(),
+                prop::sample::select(vec!["+", "-", "*", "/", "%", "^"]),
+                inner.clone(),
+                any::<bool>()
+            )
+                .prop_map(|(a, op, b, paren)| if paren {
+                    format!("({a} {op} {b})")
+                } else {
+                    format!("{a}{op}{b}")
+                }),
+            1 => inner.clone().prop_map(|a| format!("-{a}")),
+            1 => inner.clone().prop_map(|a| format!("+{a}")),
+            2 => (prop::sample::select(UNARY_NAMES), inner.clone())
+                .prop_map(|(f, a)| format!("{f}({a})")),
+            1 => (inner.clone(), inner.clone()).prop_map(|(a, b)| format!("atan2({a}, {b})")),
+            1 => (
+                prop::sample::select(vec!["max", "min"]),
+                prop::collection::vec(inner.clone(), 1..=3)
+            )
+                .prop_map(|(f, args)| format!("{f}({})", args.join(", "))),
+            1 => inner.prop_map(|a| format!("({a})")),
         ];
-        leaf.prop_recursive(6, 48, 3, |inner| {
-            prop_oneof![
-                (
-                    inner.clone(),
-                    prop::sample::select(vec!["+", "-", "*", "/", "%", "^"]),
-                    inner.clone(),
-                    any::<bool>()
-                )
-                    .prop_map(|(a, op, b, paren)| if paren {
-                        format!("({a} {op} {b})")
-                    } else {
-                        format!("{a}{op}{b}")
-                    }),
-                inner.clone().prop_map(|a| format!("-{a}")),
-                inner.clone().prop_map(|a| format!("+{a}")),
-                (prop::sample::select(UNARY_NAMES), inner.clone())
-                    .prop_map(|(f, a)| format!("{f}({a})")),
-                (inner.clone(), inner.clone()).prop_map(|(a, b)| format!("atan2({a}, {b})")),
-                (
-                    prop::sample::select(vec!["max", "min"]),
-                    prop::collection::vec(inner.clone(), 1..=3)
-                )
-                    .prop_map(|(f, args)| format!("{f}({})", args.join(", "))),
-                inner.prop_map(|a| format!("({a})")),
-            ]
-        })
+        prop_oneof![1 => leaf_strategy(), 4 => composite].boxed()
+    }
+
+    fn expression_strategy() -> BoxedStrategy<String> {
+        (1u32..=6).prop_flat_map(expression_of_depth).boxed()
+    }
+
+    fn junk_strategy() -> impl Strategy<Value = String> {
+        let piece = prop::sample::select(vec![
+            "x", "z", "e", "pi", "2", "0.5", "1e3", "3e", "+", "-", "*", "/", "%", "^", "(", ")",
+            ",", "sin(", "sin", "max(", "min(", "atan2(", "abs (", "q", "y", "=", ".", "é",
+        ]);
+        let gap = prop::sample::select(vec!["", "", "", " ", "\t", "\n"]);
+        // A valid expression with one piece inserted or one character deleted.
+        let near_miss = (
+            expression_strategy(),
+            any::<prop::sample::Index>(),
+            piece.clone(),
+            any::<bool>(),
+        )
+            .prop_map(|(src, at, piece, insert)| {
+                let mut chars: Vec<char> = src.chars().collect();
+                let i = at.index(chars.len() + 1);
+                if insert || i == chars.len() {
+                    chars.splice(i..i, piece.chars());
+                } else {
+                    chars.remove(i);
+                }
+                chars.into_iter().collect::<String>()
+            });
+        prop_oneof![
+            near_miss,
+            prop::collection::vec((piece, gap), 0..14)
+                .prop_map(|v| v.into_iter().flat_map(|(p, g)| [p, g]).collect::<String>()),
+            "[xzey =0-9.+*/%^(),\t\n-]{0,12}",
+        ]
     }
 
     fn point_strategy() -> impl Strategy<Value = f64> {
@@ -1484,11 +1589,11 @@ mod tests {
             }
         }
 
-        /// Junk made of expression characters: never a panic, and accepted exactly when
-        /// meval accepts it (with the same values).
+        /// Junk made of expression pieces: never a panic, and accepted exactly when meval
+        /// accepts it (with the same values).
         #[test]
         fn junk_is_accepted_exactly_when_meval_accepts_it(
-            input in "[xzey =0-9.+*/%^(),\t\n-]{0,12}|(sin|max|atan2|pi|q|[xz0-9eE.+*/%^(), -]){0,8}"
+            input in junk_strategy()
         ) {
             let result = Expression::parse(&input);
             if let Ok((_, src)) = strip_input(&input) {

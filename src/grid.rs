@@ -105,7 +105,13 @@ fn human_bytes(b: f64) -> String {
 }
 
 /// Samples `expr` on `nx` × `nz` points over the two ranges (both ends included).
-pub fn sample(expr: &Expression, x: (f64, f64), z: (f64, f64), nx: usize, nz: usize) -> Result<Grid> {
+pub fn sample(
+    expr: &Expression,
+    x: (f64, f64),
+    z: (f64, f64),
+    nx: usize,
+    nz: usize,
+) -> Result<Grid> {
     check_size(nx, nz)?;
     let xs = spaced(x.0, x.1, nx);
     let zs = spaced(z.0, z.1, nz);
@@ -113,7 +119,10 @@ pub fn sample(expr: &Expression, x: (f64, f64), z: (f64, f64), nx: usize, nz: us
     let mut row = Vec::with_capacity(nx);
     for &zj in &zs {
         expr.eval_row(&xs, zj, &mut row);
-        ys.extend(row.iter().map(|&y| if y.is_finite() { y } else { f64::NAN }));
+        ys.extend(
+            row.iter()
+                .map(|&y| if y.is_finite() { y } else { f64::NAN }),
+        );
     }
     Ok(Grid { xs, zs, ys })
 }

@@ -39,6 +39,13 @@ use glam::DVec2;
 /// (0.025 mm) and far above the rounding error of f64 page coordinates.
 pub const DEFAULT_TOLERANCE_MM: f64 = 0.01;
 
+/// Bands closer than this, in page millimetres, are one band. An anchor lies on a bound
+/// of the silhouette by construction, but interpolation puts it a few ulps off; without
+/// this, the strip it joins would start a new band a hair away from the old one.
+/// 1e−9 mm is a thousand times the rounding error of page coordinates (≤ 1e4 mm) and a
+/// million times below anything a plotter can draw.
+pub const TOUCH_MM: f64 = 1e-9;
+
 /// One band of one slab: covered between `lo` and `hi` for X in `[x0, x1]`, both bounds
 /// linear, given by their values at the slab's ends. `x0 == x1` marks a zero-width slab,
 /// left by a vertical run, that holds one covered interval at exactly that X.
@@ -50,6 +57,18 @@ struct Rec {
     lo1: f64,
     hi0: f64,
     hi1: f64,
+    /// Which straight segment each bound lies on (see [`fresh_ids`]): neighbouring slabs
+    /// whose bounds all lie on the same segments are merged.
+    lo_id: u64,
+    hi_id: u64,
+}
+
+/// Reserves `n` identifiers for the segments of a line. Identifiers are only ever compared
+/// for equality, so taking them from one process-wide counter keeps the output
+/// independent of their values (and of threads).
+fn fresh_ids(n: usize) -> u64 {
+    static NEXT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    NEXT.fetch_add(n as u64, std::sync::atomic::Ordering::Relaxed)
 }
 
 impl Rec {
@@ -104,8 +123,8 @@ fn crossing(u: f64, v: f64, du: f64, dv: f64) -> f64 {
 /// straight segments can be merged again.
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Src {
-    /// Bound `hi` (or lo) of band `r` of input slab number `g`.
-    Old { g: u32, r: u32, hi: bool },
+    /// Bound `hi` (or lo) of band `r` of the input slab.
+    Old { r: u32, hi: bool },
     /// Segment `j` of the line being merged.
     Line(u32),
     /// Segment `j` of its anchor.
@@ -122,11 +141,28 @@ struct OutBand {
 /// The state of the polyline being merged and its anchor, for evaluating sources.
 struct Inputs<'a> {
     line: &'a [DVec2],
+    line_id: u64,
     anchor: &'a [DVec2],
+    anchor_id: u64,
     group: &'a [Rec],
 }
 
 impl Inputs<'_> {
+    fn id(&self, s: Src) -> u64 {
+        match s {
+            Src::Old { r, hi } => {
+                let rec = &self.group[r as usize];
+                if hi {
+                    rec.hi_id
+                } else {
+                    rec.lo_id
+                }
+            }
+            Src::Line(j) => self.line_id + j as u64,
+            Src::Anchor(j) => self.anchor_id + j as u64,
+        }
+    }
+
     fn eval(&self, s: Src, x: f64) -> f64 {
         match s {
             Src::Old { r, hi, .. } => {
@@ -205,8 +241,6 @@ pub struct Horizon {
     left: Vec<Rec>,
     /// Slabs after the cursor, in decreasing X (the next one is `last()`).
     right: Vec<Rec>,
-    /// Serial numbers for input slabs, to tell their bounds apart in [`Src::Old`].
-    serial: u32,
     /// The largest number of band records held at once.
     peak: usize,
     /// Buffers reused between merges.
@@ -228,10 +262,10 @@ struct Scratch {
     grown: Vec<(f64, f64)>,
 }
 
-fn old_band(g: u32, r: u32) -> OutBand {
+fn old_band(r: u32) -> OutBand {
     OutBand {
-        lo: Src::Old { g, r, hi: false },
-        hi: Src::Old { g, r, hi: true },
+        lo: Src::Old { r, hi: false },
+        hi: Src::Old { r, hi: true },
     }
 }
 
@@ -249,7 +283,6 @@ impl Horizon {
             tolerance,
             left: Vec::new(),
             right: Vec::new(),
-            serial: 0,
             peak: 0,
             scratch: Scratch::default(),
         }
@@ -268,6 +301,21 @@ impl Horizon {
     /// The most band records the silhouette has held at once.
     pub fn peak_breakpoints(&self) -> usize {
         self.peak
+    }
+
+    /// The slabs as text, one band a line: for debugging.
+    #[doc(hidden)]
+    pub fn debug_dump(&self) -> String {
+        self.left
+            .iter()
+            .chain(self.right.iter().rev())
+            .map(|r| {
+                format!(
+                    "[{:.4} {:.4}] lo {:.4}..{:.4} #{} hi {:.4}..{:.4} #{}\n",
+                    r.x0, r.x1, r.lo0, r.lo1, r.lo_id, r.hi0, r.hi1, r.hi_id
+                )
+            })
+            .collect()
     }
 
     /// The covered intervals at page X `x`, sorted, merged where they overlap: what a
@@ -293,14 +341,14 @@ impl Horizon {
     /// vertical run must come front to back. Where `anchor` is not defined, the line
     /// covers only itself.
     pub fn process(&mut self, line: &[DVec2], anchor: Option<&Anchor>) -> Vec<Vec<DVec2>> {
-        let anchor: &[DVec2] = anchor.map_or(&[], |a| &a.0);
+        let (anchor, anchor_id): (&[DVec2], u64) = anchor.map_or((&[], 0), |a| (&a.pts, a.id));
         let mut out: Vec<Vec<DVec2>> = Vec::new();
         for run in runs(line) {
             let pieces = match run {
-                Run::Forward(pts) => self.merge_monotone(&pts, anchor),
+                Run::Forward(pts) => self.merge_monotone(&pts, (anchor, anchor_id)),
                 Run::Backward(mut pts) => {
                     pts.reverse();
-                    let mut p = self.merge_monotone(&pts, anchor);
+                    let mut p = self.merge_monotone(&pts, (anchor, anchor_id));
                     p.reverse();
                     for piece in &mut p {
                         piece.reverse();
@@ -341,7 +389,8 @@ impl Horizon {
     }
 
     /// Merges a run whose X strictly increases.
-    fn merge_monotone(&mut self, line: &[DVec2], anchor: &[DVec2]) -> Vec<Vec<DVec2>> {
+    fn merge_monotone(&mut self, line: &[DVec2], (anchor, anchor_id): (&[DVec2], u64)) -> Vec<Vec<DVec2>> {
+        let line_id = fresh_ids(line.len());
         let a = line[0].x;
         let b = line[line.len() - 1].x;
         self.seek(a);
@@ -360,7 +409,6 @@ impl Horizon {
         let mut k = anchor.partition_point(|p| p.x <= a).saturating_sub(1);
         let mut group_end = f64::NEG_INFINITY; // end of the slab (or gap) being read
         let mut in_gap = true;
-        let mut g = self.serial;
 
         loop {
             if u >= b && (in_gap || u >= group_end) {
@@ -402,8 +450,6 @@ impl Horizon {
                         group_end = f64::INFINITY;
                     }
                 }
-                self.serial = self.serial.wrapping_add(1);
-                g = self.serial;
                 if u >= b && in_gap {
                     break;
                 }
@@ -444,12 +490,14 @@ impl Horizon {
             } = &mut sc;
             let inputs = Inputs {
                 line,
+                line_id,
                 anchor,
+                anchor_id,
                 group,
             };
             if !line_here {
                 bands.clear();
-                bands.extend((0..group.len() as u32).map(|r| old_band(g, r)));
+                bands.extend((0..group.len() as u32).map(old_band));
                 emit.push(u, v, bands, &inputs, &mut self.left);
                 u = v;
                 continue;
@@ -522,10 +570,10 @@ impl Horizon {
                 let mut placed = false;
                 for (r, rec) in group.iter().enumerate() {
                     let (lm, hm) = (rec.lo(m), rec.hi(m));
-                    let old = old_band(g, r as u32);
-                    if hm < slo_v {
+                    let old = old_band(r as u32);
+                    if hm < slo_v - TOUCH_MM {
                         bands.push(old);
-                    } else if lm > shi_v {
+                    } else if lm > shi_v + TOUCH_MM {
                         if !placed {
                             bands.push(OutBand { lo: slo, hi: shi });
                             placed = true;
@@ -643,7 +691,8 @@ impl Horizon {
         }
         zero.push((hlo, hhi));
         union_intervals(&mut zero);
-        for (lo, hi) in zero {
+        let ids = fresh_ids(2 * zero.len());
+        for (n, (lo, hi)) in zero.into_iter().enumerate() {
             self.left.push(Rec {
                 x0: c,
                 x1: c,
@@ -651,6 +700,8 @@ impl Horizon {
                 lo1: lo,
                 hi0: hi,
                 hi1: hi,
+                lo_id: ids + 2 * n as u64,
+                hi_id: ids + 2 * n as u64 + 1,
             });
         }
         pieces.finish()
@@ -787,7 +838,11 @@ fn anchor_value(anchor: &[DVec2], x: f64) -> Option<f64> {
 /// Its points have strictly increasing page X; a point with a NaN Y marks a break (the
 /// segments on both sides of it are undefined), so holes in the anchor stay open.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Anchor(Vec<DVec2>);
+pub struct Anchor {
+    pts: Vec<DVec2>,
+    /// Identifier of its first segment (see [`fresh_ids`]).
+    id: u64,
+}
 
 impl Anchor {
     /// Prepares `line` (non-finite points are breaks). `None` if its finite points are
@@ -818,9 +873,10 @@ impl Anchor {
         if pts[pts.len() - 1].x < pts[0].x {
             pts.reverse();
         }
-        pts.windows(2)
-            .all(|w| w[1].x > w[0].x)
-            .then_some(Anchor(pts))
+        pts.windows(2).all(|w| w[1].x > w[0].x).then(|| Anchor {
+            id: fresh_ids(pts.len()),
+            pts,
+        })
     }
 }
 
@@ -865,7 +921,8 @@ fn runs(line: &[DVec2]) -> Vec<Run> {
 struct Emitter {
     x0: f64,
     x1: f64,
-    bands: Vec<(OutBand, f64, f64, f64, f64)>,
+    /// Per band: ids of its bounds, then lo and hi at x0 and x1.
+    bands: Vec<(u64, u64, f64, f64, f64, f64)>,
     open: bool,
 }
 
@@ -882,12 +939,12 @@ impl Emitter {
                 .bands
                 .iter()
                 .zip(bands)
-                .all(|(a, b)| a.0.lo == b.lo && a.0.hi == b.hi);
+                .all(|(a, b)| a.0 == inp.id(b.lo) && a.1 == inp.id(b.hi));
         if same {
             self.x1 = t;
             for (ob, b) in self.bands.iter_mut().zip(bands) {
-                ob.2 = inp.eval(b.lo, t);
-                ob.4 = inp.eval(b.hi, t);
+                ob.3 = inp.eval(b.lo, t);
+                ob.5 = inp.eval(b.hi, t);
             }
             return;
         }
@@ -898,7 +955,8 @@ impl Emitter {
         self.bands.clear();
         for b in bands {
             self.bands.push((
-                *b,
+                inp.id(b.lo),
+                inp.id(b.hi),
                 inp.eval(b.lo, s),
                 inp.eval(b.lo, t),
                 inp.eval(b.hi, s),
@@ -909,7 +967,7 @@ impl Emitter {
 
     fn flush(&mut self, left: &mut Vec<Rec>) {
         if self.open {
-            for &(_, lo0, lo1, hi0, hi1) in &self.bands {
+            for &(lo_id, hi_id, lo0, lo1, hi0, hi1) in &self.bands {
                 left.push(Rec {
                     x0: self.x0,
                     x1: self.x1,
@@ -918,6 +976,8 @@ impl Emitter {
                     // Bounds that cross by rounding at an exact crossing are made equal.
                     hi0: if hi0 < lo0 { lo0 } else { hi0 },
                     hi1: if hi1 < lo1 { lo1 } else { hi1 },
+                    lo_id,
+                    hi_id,
                 });
             }
             self.open = false;

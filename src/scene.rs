@@ -97,10 +97,16 @@ impl Scene {
         View::new(self.view.azimuth, self.view.elevation)?;
         let Page { width, height } = self.page;
         if !(width.is_finite() && height.is_finite() && width > 0.0 && height > 0.0) {
-            return Err(Error::setting("--page", "width and height must be positive"));
+            return Err(Error::setting(
+                "--page",
+                "width and height must be positive",
+            ));
         }
         if !(self.margin.is_finite() && self.margin >= 0.0) {
-            return Err(Error::setting("--margin", "must be a non-negative number of mm"));
+            return Err(Error::setting(
+                "--margin",
+                "must be a non-negative number of mm",
+            ));
         }
         if 2.0 * self.margin >= width.min(height) {
             return Err(Error::setting(
@@ -112,10 +118,16 @@ impl Scene {
             ));
         }
         if !(self.pen_width.is_finite() && self.pen_width > 0.0) {
-            return Err(Error::setting("--pen-width", "must be a positive number of mm"));
+            return Err(Error::setting(
+                "--pen-width",
+                "must be a positive number of mm",
+            ));
         }
         if !(self.tolerance.is_finite() && self.tolerance >= 0.0) {
-            return Err(Error::setting("tolerance", "must be a non-negative number of mm"));
+            return Err(Error::setting(
+                "tolerance",
+                "must be a non-negative number of mm",
+            ));
         }
         if !(self.height.is_finite() && self.height >= 0.0) {
             return Err(Error::setting("--height", "must be a non-negative number"));
@@ -201,7 +213,13 @@ pub fn prepare(scene: &Scene) -> Result<Prepared> {
 fn order_items(grid: &Grid, proj: &Projection, page: &[DVec2], lines: Lines) -> Vec<Item> {
     let (nx, nz) = (grid.nx(), grid.nz());
     let count = |f: Family| if f == Family::X { nz } else { nx };
-    let at = |f: Family, k: usize| if f == Family::X { grid.zs[k] } else { grid.xs[k] };
+    let at = |f: Family, k: usize| {
+        if f == Family::X {
+            grid.zs[k]
+        } else {
+            grid.xs[k]
+        }
+    };
     // Point `t` along line `k` of family `f`.
     let pt = |f: Family, k: usize, t: usize| match f {
         Family::X => page[k * nx + t],
@@ -221,7 +239,11 @@ fn order_items(grid: &Grid, proj: &Projection, page: &[DVec2], lines: Lines) -> 
     let mut items = Vec::new();
     match lines {
         Lines::X | Lines::Z => {
-            let f = if lines == Lines::X { Family::X } else { Family::Z };
+            let f = if lines == Lines::X {
+                Family::X
+            } else {
+                Family::Z
+            };
             for k in order(count(f), proj.lines_ascending(f)) {
                 let anchor = items.len().checked_sub(1);
                 items.push(whole(f, k, anchor));
@@ -355,7 +377,12 @@ mod tests {
         let fam: String = p.items.iter().map(|i| i.family.name()).collect();
         assert_eq!(fam, "xzzzxzzzxzzzx");
         // Front to back: z increasing for cos θ > 0; z-pieces by x increasing (sin θ > 0).
-        let xs: Vec<usize> = p.items.iter().filter(|i| i.family == Family::X).map(|i| i.line).collect();
+        let xs: Vec<usize> = p
+            .items
+            .iter()
+            .filter(|i| i.family == Family::X)
+            .map(|i| i.line)
+            .collect();
         assert_eq!(xs, vec![0, 1, 2, 3]);
         let zs: Vec<usize> = p.items[1..4].iter().map(|i| i.line).collect();
         assert_eq!(zs, vec![0, 1, 2]);
@@ -371,7 +398,10 @@ mod tests {
         s.grid = (5, 7);
         let d = plot(&s).unwrap();
         let total: f64 = d.paths.iter().map(|p| length(&p.points)).sum();
-        assert!((total - 190.0).abs() < 1e-6, "one line across the page width, got {total}");
+        assert!(
+            (total - 190.0).abs() < 1e-6,
+            "one line across the page width, got {total}"
+        );
     }
 
     #[test]
@@ -383,7 +413,10 @@ mod tests {
         let drawn_in: f64 = p.items.iter().map(|i| length(&i.points)).sum();
         let (paths, _) = remove_hidden(&p.items, s.tolerance);
         let drawn: f64 = paths.iter().map(|p| length(&p.points)).sum();
-        assert!((drawn - drawn_in).abs() < 1e-6 * drawn_in, "{drawn} vs {drawn_in}");
+        assert!(
+            (drawn - drawn_in).abs() < 1e-6 * drawn_in,
+            "{drawn} vs {drawn_in}"
+        );
     }
 
     #[test]
@@ -393,12 +426,17 @@ mod tests {
         s.view = View::new(20.0, 60.0).unwrap();
         let d = plot(&s).unwrap();
         let z_paths = d.paths.iter().filter(|p| p.family == Family::Z).count();
-        assert_eq!(z_paths, 4, "a plane seen from above shows each z-line whole");
+        assert_eq!(
+            z_paths, 4,
+            "a plane seen from above shows each z-line whole"
+        );
     }
 
     #[test]
     fn every_azimuth_quadrant_and_edge_on_view_works() {
-        for az in [0.0, 45.0, 90.0, 135.0, 180.0, 225.0, 270.0, 315.0, 17.0, -100.0] {
+        for az in [
+            0.0, 45.0, 90.0, 135.0, 180.0, 225.0, 270.0, 315.0, 17.0, -100.0,
+        ] {
             for el in [-90.0, -30.0, 0.0, 30.0, 90.0] {
                 let mut s = scene("exp(-(x^2+z^2))");
                 s.grid = (9, 7);

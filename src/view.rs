@@ -177,8 +177,18 @@ impl Projection {
 
     /// Scales and centres the projection so that every given world point lands inside
     /// the page less its margins. Points with a NaN y are skipped.
-    pub fn fit(mut self, points: impl Iterator<Item = (f64, f64, f64)>, page: Page, margin: f64) -> Projection {
-        let (mut x0, mut x1, mut u0, mut u1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+    pub fn fit(
+        mut self,
+        points: impl Iterator<Item = (f64, f64, f64)>,
+        page: Page,
+        margin: f64,
+    ) -> Projection {
+        let (mut x0, mut x1, mut u0, mut u1) = (
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        );
         for (x, y, z) in points {
             let (px, pu) = self.xu(x, y, z);
             if px.is_finite() && pu.is_finite() {
@@ -332,9 +342,17 @@ mod tests {
     #[test]
     fn matrix_matches_to_page() {
         let s = Scaling::new((1e-12, 2e-12), (-3.0, 5.0), (-1e300, 1e300), 0.5);
-        let page = Page { width: 210.0, height: 297.0 };
+        let page = Page {
+            width: 210.0,
+            height: 297.0,
+        };
         let p = Projection::new(s, View::new(37.0, 21.0).unwrap()).fit(
-            [(1e-12, -1e300, -3.0), (2e-12, 1e300, 5.0), (1.5e-12, 0.0, 1.0)].into_iter(),
+            [
+                (1e-12, -1e300, -3.0),
+                (2e-12, 1e300, 5.0),
+                (1.5e-12, 0.0, 1.0),
+            ]
+            .into_iter(),
             page,
             10.0,
         );
@@ -342,16 +360,30 @@ mod tests {
         for (x, y, z) in [(1e-12, -1e300, -3.0), (1.7e-12, 3e299, 4.0)] {
             let a = p.to_page(x, y, z);
             let b = m * DVec4::new(x, y, z, 1.0);
-            assert!((a.x - b.x).abs() < 1e-6 && (a.y - b.y).abs() < 1e-6, "{a} {b}");
+            assert!(
+                (a.x - b.x).abs() < 1e-6 && (a.y - b.y).abs() < 1e-6,
+                "{a} {b}"
+            );
         }
     }
 
     #[test]
     fn fit_stays_inside_the_margins_and_centres() {
         let s = Scaling::new((-2.0, 2.0), (-2.0, 2.0), (0.0, 1.0), 0.5);
-        let page = Page { width: 210.0, height: 297.0 };
+        let page = Page {
+            width: 210.0,
+            height: 297.0,
+        };
         let pts: Vec<(f64, f64, f64)> = (0..=20)
-            .flat_map(|i| (0..=20).map(move |j| (-2.0 + 0.2 * i as f64, 0.05 * j as f64, -2.0 + 0.2 * j as f64)))
+            .flat_map(|i| {
+                (0..=20).map(move |j| {
+                    (
+                        -2.0 + 0.2 * i as f64,
+                        0.05 * j as f64,
+                        -2.0 + 0.2 * j as f64,
+                    )
+                })
+            })
             .collect();
         let p = Projection::new(s, View::default()).fit(pts.iter().copied(), page, 15.0);
         let q: Vec<DVec2> = pts.iter().map(|&(x, y, z)| p.to_page(x, y, z)).collect();
