@@ -97,10 +97,8 @@ impl Expression {
             .collect();
         let program = compile(&rpn, &tokens, &operand_starts).map_err(|(m, b)| fail(m, b))?;
         let depth = stack_depth(&program).ok_or_else(|| {
-            fail(
-                "the expression could not be compiled (internal error)".to_string(),
-                0,
-            )
+            let (message, byte) = internal_error();
+            fail(message, byte)
         })?;
 
         Ok(Expression {
@@ -311,8 +309,9 @@ fn compile(
     operand_starts: &[usize],
 ) -> std::result::Result<Vec<Op>, (String, usize)> {
     let mut ops: Vec<Op> = Vec::with_capacity(rpn.len());
-    // One entry per value on the stack: Some(v) if it is the constant v, which is then
-    // exactly the last Const op of the entries above it.
+    // One entry per value on the stack: Some(v) if it is the constant v, in which case its
+    // code is the single op Const(v) (entries' code is contiguous, in stack order), so
+    // folding an operation on constants only has to replace the last few ops.
     let mut stack: Vec<Option<f64>> = Vec::new();
     let mut operands = 0usize;
 
@@ -824,7 +823,7 @@ fn describe_unexpected(src: &str, byte: usize) -> (String, usize) {
     let Some(c) = src.get(byte..).and_then(|s| s.chars().next()) else {
         return ("unexpected end of expression".to_string(), src.len());
     };
-    let before = src[..byte].trim_end_matches(|c: char| is_space(c as u8) && c.is_ascii());
+    let before = src[..byte].trim_end_matches(|c: char| c.is_ascii() && is_space(c as u8));
     let prev = before.chars().next_back();
     // meval expects an operand at the start and after an operator, `(` or `,`; everywhere
     // else it expects an operator, `)` or `,`.
@@ -845,11 +844,11 @@ fn describe_unexpected(src: &str, byte: usize) -> (String, usize) {
                         e_pos,
                     );
                 }
-                format!("unexpected character `{c}`")
+                format!("unexpected character {}", show_char(c))
             }
             ')' | ',' | '*' | '/' | '%' | '^' => format!("missing operand before `{c}`"),
             '.' => "unexpected character `.`: write numbers like 0.5, not .5".to_string(),
-            _ => format!("unexpected character `{c}`"),
+            _ => format!("unexpected character {}", show_char(c)),
         }
     } else {
         match c {
@@ -860,19 +859,35 @@ fn describe_unexpected(src: &str, byte: usize) -> (String, usize) {
                     .rfind(|c: char| !(c.is_ascii_alphanumeric() || c == '_'))
                     .map_or(0, |i| i + 1);
                 let word = &before[word_start..];
+                let b = src.as_bytes();
+                let next_end = match c {
+                    '(' => byte + 1,
+                    '0'..='9' => scan_number(b, byte).unwrap_or(byte + 1),
+                    _ => scan_ident(b, byte),
+                };
+                let next = &src[byte..next_end];
                 if is_function(word) {
                     format!("missing `(` after the function `{word}`: write {word}(...)")
                 } else {
                     format!(
-                        "missing operator before `{c}`: implicit multiplication is not \
+                        "missing operator before `{next}`: implicit multiplication is not \
                          supported, write `*`"
                     )
                 }
             }
-            _ => format!("unexpected character `{c}`"),
+            _ => format!("unexpected character {}", show_char(c)),
         }
     };
     (message, byte)
+}
+
+/// A character for a message: quoted, or as a code point if it would not be visible.
+fn show_char(c: char) -> String {
+    if c.is_whitespace() || c.is_control() {
+        format!("U+{:04X}", u32::from(c))
+    } else {
+        format!("`{c}`")
+    }
 }
 
 /// Message and token index (if any) for a shunting-yard error.
@@ -1257,7 +1272,24 @@ mod tests {
         assert_eq!(err("é"), ("unexpected character `é`".to_string(), 0));
         assert_eq!(
             err("x\u{a0}+ z"),
-            ("unexpected character `\u{a0}`".to_string(), 1)
+            ("unexpected character U+00A0".to_string(), 1)
+        );
+        assert_eq!(
+            err("x\u{0b}+ z"),
+            ("unexpected character U+000B".to_string(), 1)
+        );
+        assert_eq!(
+            err("3 sin(x) + 1"),
+            (
+                "missing operator before `sin`: implicit multiplication is not supported, \
+                 write `*`"
+                    .to_string(),
+                2
+            )
+        );
+        assert_eq!(
+            err("x^2 1.5e3").0,
+            "missing operator before `1.5e3`: implicit multiplication is not supported, write `*`"
         );
     }
 
@@ -1663,7 +1695,10 @@ mod tests {
         for &z in &zs {
             for &x in &xs {
                 let (x, z) = (black_box(x), black_box(z));
-                native_sum += x.sin() * z.cos() + (-(x.powf(2.0) + z.powf(2.0))).exp();
+                // A literal 2.0 would let LLVM turn powf into x*x, which is not what meval
+                // computes (glibc's pow(x, 2) is not always x*x).
+                let two = black_box(2.0);
+                native_sum += x.sin() * z.cos() + (-(x.powf(two) + z.powf(two))).exp();
             }
         }
         let native_ns = start.elapsed().as_nanos() as f64 / samples;
@@ -1673,7 +1708,7 @@ mod tests {
         assert!((sum - row_sum).abs() <= 1e-9 * sum.abs());
         eprintln!(
             "{src}: eval {eval_ns:.1} ns/sample, eval_row {row_ns:.1} ns/sample, \
-             meval {meval_ns:.1} ns/sample, hand-written Rust {native_ns:.1} ns/sample"
+             meval {meval_ns:.1} ns/sample, the same libm calls hand-written {native_ns:.1} ns/sample"
         );
     }
 }

@@ -389,7 +389,11 @@ impl Horizon {
     }
 
     /// Merges a run whose X strictly increases.
-    fn merge_monotone(&mut self, line: &[DVec2], (anchor, anchor_id): (&[DVec2], u64)) -> Vec<Vec<DVec2>> {
+    fn merge_monotone(
+        &mut self,
+        line: &[DVec2],
+        (anchor, anchor_id): (&[DVec2], u64),
+    ) -> Vec<Vec<DVec2>> {
         let line_id = fresh_ids(line.len());
         let a = line[0].x;
         let b = line[line.len() - 1].x;
