@@ -33,6 +33,12 @@ pub struct Cli {
     #[arg(long, value_name = "MIN:MAX", default_value = "-3:3", value_parser = parse_range, allow_hyphen_values = true)]
     pub z_range: (f64, f64),
 
+    /// The y range kept, MIN:MAX: the surface is cut where f leaves it, and what lies
+    /// behind the cut shows through. Default: the whole range, unless f has a pole (then a
+    /// range is chosen and said on standard error).
+    #[arg(long, value_name = "MIN:MAX", value_parser = parse_range, allow_hyphen_values = true)]
+    pub y_range: Option<(f64, f64)>,
+
     /// Samples N (square) or NXxNZ: NX along x (NX z-lines), NZ along z (NZ x-lines),
     /// both ends included.
     #[arg(long, value_name = "N|NXxNZ", default_value = "40", value_parser = parse_grid)]
@@ -41,6 +47,21 @@ pub struct Cli {
     /// Which lines to draw: x (constant z), z (constant x) or both (the wireframe).
     #[arg(long, value_enum, default_value_t = LinesArg::Both)]
     pub lines: LinesArg,
+
+    /// What hides the lines: the opaque surface (refined between and across the drawn
+    /// lines), or only the drawn lines themselves (the classic ridgeline style).
+    #[arg(long, value_enum, default_value_t = OcclusionArg::Surface)]
+    pub occlusion: OcclusionArg,
+
+    /// Sample each line adaptively until it is within MM of the true curve on the page
+    /// (at most 4096 pieces per grid interval).
+    #[arg(long, value_name = "MM", default_value_t = horizon::scene::DEFAULT_SAMPLING_MM, conflicts_with = "samples")]
+    pub tolerance: f64,
+
+    /// Sample each line at a fixed K points (evenly, at least the grid points) instead of
+    /// adaptively.
+    #[arg(long, value_name = "K")]
+    pub samples: Option<usize>,
 
     /// The view AZ,EL in degrees: azimuth about the vertical axis, elevation above the
     /// horizon (see above).
@@ -101,6 +122,24 @@ impl From<LinesArg> for Lines {
             LinesArg::X => Lines::X,
             LinesArg::Z => Lines::Z,
             LinesArg::Both => Lines::Both,
+        }
+    }
+}
+
+/// `--occlusion` values.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum OcclusionArg {
+    /// The surface hides.
+    Surface,
+    /// Only the drawn lines hide.
+    Lines,
+}
+
+impl From<OcclusionArg> for horizon::Occlusion {
+    fn from(o: OcclusionArg) -> horizon::Occlusion {
+        match o {
+            OcclusionArg::Surface => horizon::Occlusion::Surface,
+            OcclusionArg::Lines => horizon::Occlusion::Lines,
         }
     }
 }

@@ -3,6 +3,8 @@
 //! This is the one place that decides what "no surface here" means: a sample that is NaN
 //! or ±inf is undefined, and is stored as NaN for every later stage to see as a break.
 
+use glam::DVec2;
+
 use crate::error::{Error, Result};
 use crate::expr::Expression;
 
@@ -113,18 +115,351 @@ pub fn sample(
     nz: usize,
 ) -> Result<Grid> {
     check_size(nx, nz)?;
-    let xs = spaced(x.0, x.1, nx);
-    let zs = spaced(z.0, z.1, nz);
-    let mut ys = Vec::with_capacity(nx * nz);
-    let mut row = Vec::with_capacity(nx);
-    for &zj in &zs {
-        expr.eval_row(&xs, zj, &mut row);
-        ys.extend(
-            row.iter()
-                .map(|&y| if y.is_finite() { y } else { f64::NAN }),
-        );
+    Ok(sample_at(expr, spaced(x.0, x.1, nx), spaced(z.0, z.1, nz)))
+}
+
+/// Samples `expr` at every (xs[i], zs[j]); same layout and rules as [`sample`].
+pub fn sample_at(expr: &Expression, xs: Vec<f64>, zs: Vec<f64>) -> Grid {
+    use rayon::prelude::*;
+    let nx = xs.len();
+    let mut ys = vec![0.0; nx * zs.len()];
+    // Rows are independent and each row is computed the same way whatever the thread
+    // count, so the result is identical with any number of threads.
+    ys.par_chunks_mut(nx.max(1))
+        .zip(zs.par_iter())
+        .for_each_init(Vec::new, |row, (out, &zj)| {
+            expr.eval_row(&xs, zj, row);
+            for (o, &y) in out.iter_mut().zip(row.iter()) {
+                *o = if y.is_finite() { y } else { f64::NAN };
+            }
+        });
+    Grid { xs, zs, ys }
+}
+
+/// A note on how the y range was chosen when no `--y-range` was given and the rule cut
+/// the surface; `None` when nothing was cut.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AutoClip {
+    /// The range used.
+    pub clip: Clip,
+    /// Where a pole was found: (x, z) of the largest (or smallest) value probed.
+    pub poles: Vec<(f64, f64)>,
+}
+
+/// The rule for poles: the y range is the samples' whole extent, unless f diverges. From
+/// the most extreme sample of a side (top or bottom), a hill climb inside the domain
+/// ([`climb`]) moves toward ever more extreme values with a step that halves whenever no
+/// neighbour is better, down to 2^−30 of a grid spacing. Near a smooth extreme, however
+/// narrow, the value has settled long before the last ten halvings; near a pole (1/r,
+/// 1/r², ln r, tan) it keeps growing as the climb closes in. A side counts as diverging
+/// when its value grows, over those last ten halvings, by more than the distance from the
+/// extreme sample to the median sample (and by more than a thousandth of itself). A
+/// diverging side is cut at the 2nd (98th) percentile of the samples widened by half the
+/// distance between those percentiles, or at the extreme sample if that is nearer.
+pub fn auto_clip(expr: &Expression, grid: &Grid) -> Option<AutoClip> {
+    let mut v: Vec<f64> = grid.ys.iter().copied().filter(|y| y.is_finite()).collect();
+    if v.len() < 8 {
+        return None;
     }
-    Ok(Grid { xs, zs, ys })
+    v.sort_by(f64::total_cmp);
+    let q = |p: f64| v[((v.len() - 1) as f64 * p).round() as usize];
+    let (q02, q50, q98) = (q(0.02), q(0.5), q(0.98));
+    let spread = q98 - q02;
+    let (lo, hi) = (v[0], v[v.len() - 1]);
+    let mut clip = Clip::NONE;
+    let mut poles = Vec::new();
+    for top in [true, false] {
+        let sign = if top { 1.0 } else { -1.0 };
+        if let Some(at) = diverges(expr, grid, sign, sign * q50) {
+            poles.push(at);
+            // Never above the extreme sample: refinement near the pole would find values
+            // without bound.
+            if top {
+                clip.hi = (q98 + 0.5 * spread).min(hi);
+            } else {
+                clip.lo = (q02 - 0.5 * spread).max(lo);
+            }
+        }
+    }
+    (!poles.is_empty() && clip.lo < clip.hi).then_some(AutoClip { clip, poles })
+}
+
+/// Probes the most extreme sample of `sign`·f for divergence (see [`auto_clip`]);
+/// returns where it was found.
+fn diverges(expr: &Expression, grid: &Grid, sign: f64, median: f64) -> Option<(f64, f64)> {
+    let (nx, nz) = (grid.nx(), grid.nz());
+    let (mut best, mut at) = (f64::NEG_INFINITY, (0.0, 0.0));
+    for j in 0..nz {
+        for i in 0..nx {
+            let y = sign * grid.y(i, j);
+            if y > best {
+                (best, at) = (y, (grid.xs[i], grid.zs[j]));
+            }
+        }
+    }
+    let reach = best - median;
+    if reach.is_nan() || reach <= 0.0 {
+        return None;
+    }
+    let f = |x: f64, z: f64| sign * expr.eval(x, z);
+    let bounds = (grid.xs[0], grid.xs[nx - 1], grid.zs[0], grid.zs[nz - 1]);
+    let h = (
+        grid.xs[nx - 1] / (nx - 1) as f64 - grid.xs[0] / (nx - 1) as f64,
+        grid.zs[nz - 1] / (nz - 1) as f64 - grid.zs[0] / (nz - 1) as f64,
+    );
+    let (v20, v30, at) = climb(f, at, best, h, bounds);
+    let growth = v30 - v20;
+    (growth > reach && growth > 1e-3 * v20.abs()).then_some(at)
+}
+
+/// Hill climb on `f` from `start` (value `v`): tries 8 neighbours around the current
+/// point at step `h` (per axis), moves to the best if it is better, else halves the step;
+/// stays inside `bounds` (x0, x1, z0, z1). The star of neighbours turns by the golden
+/// angle at every try and the steps are no simple fraction of the grid spacing, so the
+/// climb never lands exactly on a pole that sits on a grid point (which would look like a
+/// finished climb). Returns the value when the step first reaches 2^−20 and 2^−30 of `h`,
+/// and where it ended.
+fn climb(
+    f: impl Fn(f64, f64) -> f64,
+    start: (f64, f64),
+    v: f64,
+    h: (f64, f64),
+    bounds: (f64, f64, f64, f64),
+) -> (f64, f64, (f64, f64)) {
+    const GOLDEN_ANGLE: f64 = 2.399_963_229_728_653;
+    let (mut at, mut v) = (start, v);
+    let mut turn = 0.0f64;
+    let mut halvings = 0;
+    let mut v20 = v;
+    let mut moves = 0;
+    while halvings < 30 && moves < 2000 {
+        let scale = 0.707 * 0.5f64.powi(halvings);
+        let mut best = (v, at);
+        turn += GOLDEN_ANGLE;
+        for k in 0..8 {
+            let (dz, dx) = (turn + k as f64 * std::f64::consts::FRAC_PI_4).sin_cos();
+            let x = (at.0 + dx * h.0 * scale).clamp(bounds.0, bounds.1);
+            let z = (at.1 + dz * h.1 * scale).clamp(bounds.2, bounds.3);
+            let y = f(x, z);
+            if y.is_finite() && y > best.0 {
+                best = (y, (x, z));
+            }
+        }
+        if best.0 > v {
+            (v, at) = best;
+            moves += 1;
+        } else {
+            halvings += 1;
+            if halvings == 20 {
+                v20 = v;
+            }
+        }
+    }
+    (v20, v, at)
+}
+
+/// The deepest an interval between two samples is halved while refining a line: at most
+/// 2^12 = 4096 pieces per grid interval, so that `sin(1/x)` and vertical walls terminate.
+pub const MAX_DEPTH: u32 = 12;
+
+/// Halvings of a parameter interval while searching for the edge of the defined region or
+/// a clip level: 2^−48 of a grid interval, at the resolution of f64.
+pub const EDGE_STEPS: u32 = 48;
+
+/// The y range that is kept: samples outside it are cut away, as if the surface were not
+/// there. `lo = −inf, hi = +inf` keeps everything.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Clip {
+    /// Lowest y kept.
+    pub lo: f64,
+    /// Highest y kept.
+    pub hi: f64,
+}
+
+impl Clip {
+    /// Keeps every finite value.
+    pub const NONE: Clip = Clip {
+        lo: f64::NEG_INFINITY,
+        hi: f64::INFINITY,
+    };
+
+    /// Whether `y` is a point of the surface that is drawn: finite and within the range.
+    #[inline]
+    pub fn keeps(&self, y: f64) -> bool {
+        y.is_finite() && self.lo <= y && y <= self.hi
+    }
+}
+
+/// How a line between two samples is sampled.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Refine {
+    /// Halve intervals until the polyline is within this many page millimetres of the
+    /// curve (checked at each midpoint), down to [`MAX_DEPTH`].
+    Adaptive(f64),
+    /// Cut every grid interval into this many equal pieces.
+    Uniform(usize),
+}
+
+/// Samples one curve of the surface between grid samples.
+///
+/// `f(t)` is the function along the curve, `page(t, y)` the page point of the curve's
+/// point at parameter t with value y. Points are appended to `out`; a NaN point marks a
+/// break (the curve leaves the kept surface there). The edge of the kept surface is found
+/// by bisection on f, and where it is a clip level, the line ends exactly on it.
+pub struct Tracer<'a, F, P> {
+    /// f along the curve.
+    pub f: F,
+    /// Page point of (t, y).
+    pub page: P,
+    /// The kept y range.
+    pub clip: Clip,
+    /// The sampling rule.
+    pub refine: Refine,
+    /// Evaluations of f made so far.
+    pub evals: usize,
+    /// Where the points go.
+    pub out: &'a mut Vec<DVec2>,
+}
+
+impl<F: FnMut(f64) -> f64, P: Fn(f64, f64) -> DVec2> Tracer<'_, F, P> {
+    fn eval(&mut self, t: f64) -> f64 {
+        self.evals += 1;
+        (self.f)(t)
+    }
+
+    fn push(&mut self, p: DVec2) {
+        if self.out.last() != Some(&p) {
+            self.out.push(p);
+        }
+    }
+
+    fn brk(&mut self) {
+        if matches!(self.out.last(), Some(p) if !p.is_nan()) {
+            self.out.push(DVec2::NAN);
+        }
+    }
+
+    /// Starts the curve at parameter `t` with value `y`.
+    pub fn start(&mut self, t: f64, y: f64) {
+        if self.clip.keeps(y) {
+            let p = (self.page)(t, y);
+            self.push(p);
+        }
+    }
+
+    /// Continues the curve from (ta, ya) — the last point given — to (tb, yb).
+    pub fn segment(&mut self, ta: f64, ya: f64, tb: f64, yb: f64) {
+        match self.refine {
+            Refine::Uniform(n) if n > 1 => {
+                let (mut t0, mut y0) = (ta, ya);
+                for k in 1..=n {
+                    let t1 = if k == n {
+                        tb
+                    } else {
+                        let w = k as f64 / n as f64;
+                        ta * (1.0 - w) + tb * w
+                    };
+                    let y1 = if k == n { yb } else { self.eval(t1) };
+                    self.piece(t0, y0, t1, y1, MAX_DEPTH);
+                    (t0, y0) = (t1, y1);
+                }
+            }
+            Refine::Uniform(_) => self.piece(ta, ya, tb, yb, MAX_DEPTH),
+            Refine::Adaptive(_) => self.piece(ta, ya, tb, yb, 0),
+        }
+    }
+
+    /// One interval at refinement depth `depth`.
+    fn piece(&mut self, ta: f64, ya: f64, tb: f64, yb: f64, depth: u32) {
+        let (ka, kb) = (self.clip.keeps(ya), self.clip.keeps(yb));
+        match (ka, kb) {
+            (true, true) => {
+                if depth >= MAX_DEPTH {
+                    let p = (self.page)(tb, yb);
+                    self.push(p);
+                    return;
+                }
+                let Refine::Adaptive(tol) = self.refine else {
+                    let p = (self.page)(tb, yb);
+                    self.push(p);
+                    return;
+                };
+                let tm = 0.5 * (ta + tb);
+                let ym = self.eval(tm);
+                if self.clip.keeps(ym) {
+                    let (pa, pm, pb) = (
+                        (self.page)(ta, ya),
+                        (self.page)(tm, ym),
+                        (self.page)(tb, yb),
+                    );
+                    if distance_to_segment(pm, pa, pb) <= tol {
+                        self.push(pb);
+                        return;
+                    }
+                }
+                self.piece(ta, ya, tm, ym, depth + 1);
+                self.piece(tm, ym, tb, yb, depth + 1);
+            }
+            (true, false) => {
+                let (t, y) = self.edge(ta, ya, tb, yb);
+                self.piece(ta, ya, t, y, depth);
+                self.brk();
+            }
+            (false, true) => {
+                let (t, y) = self.edge(tb, yb, ta, ya);
+                self.brk();
+                let p = (self.page)(t, y);
+                self.push(p);
+                self.piece(t, y, tb, yb, depth);
+            }
+            (false, false) => self.brk(),
+        }
+    }
+
+    /// The last kept point between a kept (t_in, y_in) and a dropped (t_out, y_out):
+    /// bisection on f; where the far side is a value beyond a clip level, the point is put
+    /// exactly on that level.
+    fn edge(&mut self, mut t_in: f64, mut y_in: f64, mut t_out: f64, mut y_out: f64) -> (f64, f64) {
+        for _ in 0..EDGE_STEPS {
+            let tm = 0.5 * (t_in + t_out);
+            if tm == t_in || tm == t_out {
+                break;
+            }
+            let ym = self.eval(tm);
+            if self.clip.keeps(ym) {
+                (t_in, y_in) = (tm, ym);
+            } else {
+                (t_out, y_out) = (tm, ym);
+            }
+        }
+        let level = if y_out > self.clip.hi {
+            self.clip.hi
+        } else if y_out < self.clip.lo {
+            self.clip.lo
+        } else {
+            return (t_in, y_in);
+        };
+        // Both ends are defined: the crossing of the level, on a bracket of f64 width.
+        let w = (level - y_in) / (y_out - y_in);
+        let t = if w.is_finite() {
+            t_in + (t_out - t_in) * w.clamp(0.0, 1.0)
+        } else {
+            t_in
+        };
+        (t, level)
+    }
+}
+
+/// Distance from `p` to the segment from `a` to `b`.
+pub fn distance_to_segment(p: DVec2, a: DVec2, b: DVec2) -> f64 {
+    let d = b - a;
+    let len2 = d.length_squared();
+    if len2 > 0.0 {
+        let t = ((p - a).dot(d) / len2).clamp(0.0, 1.0);
+        p.distance(a + d * t)
+    } else {
+        p.distance(a)
+    }
 }
 
 #[cfg(test)]
@@ -162,5 +497,39 @@ mod tests {
         let g = sample(&e, (-1.0, 1.0), (0.0, 1.0), 3, 2).unwrap();
         assert!(g.y(1, 0).is_nan(), "inf is undefined too");
         assert_eq!(g.y_extent(), Some((-1.0, 1.0)));
+    }
+
+    #[test]
+    fn poles_are_cut_and_smooth_peaks_are_not() {
+        let cases = [
+            ("1/(x^2+z^2)", 6, true),
+            ("1/(x^2+z^2)", 40, true),
+            ("1/(x^2+z^2)", 41, true),
+            ("tan(x)", 40, true),
+            ("1/x", 40, true),
+            ("ln(x^2+z^2)", 40, true),
+            ("exp(-(x^2+z^2))", 40, false),
+            ("exp(-100*(x^2+z^2))", 40, false),
+            ("exp(-10000*(x^2+z^2))", 40, false),
+            ("sin(x)*cos(z)", 40, false),
+            ("1/(x^2+z^2+0.01)", 40, false),
+            ("x*z", 30, false),
+            ("sqrt(abs(x))", 40, false),
+            ("1/(x-3.0001)", 40, false),
+            ("exp(20*x)", 40, false),
+            ("tanh(50*x)", 40, false),
+            ("1e300*x*z", 40, false),
+        ];
+        for (f, n, pole) in cases {
+            let e = Expression::parse(f).unwrap();
+            let g = sample(&e, (-3.0, 3.0), (-3.0, 3.0), n, n).unwrap();
+            let a = auto_clip(&e, &g);
+            assert_eq!(a.is_some(), pole, "{f} on {n}x{n}: {a:?}");
+            if let Some(a) = a {
+                let (lo, hi) = g.y_extent().unwrap();
+                let within = |c: f64| c.is_infinite() || (lo..=hi).contains(&c);
+                assert!(within(a.clip.lo) && within(a.clip.hi), "{f}: {a:?}");
+            }
+        }
     }
 }

@@ -21,4 +21,4 @@ pub mod view;
 
 pub use drawing::{Drawing, Family, Page, Path};
 pub use error::{Error, Result};
-pub use scene::{plot, Lines, Scene};
+pub use scene::{plot, Lines, Occlusion, Scene};

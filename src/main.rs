@@ -16,6 +16,7 @@ use anyhow::{Context, Result};
 use clap::Parser;
 
 use horizon::expr::Expression;
+use horizon::grid::Refine;
 use horizon::output::{self, Format};
 use horizon::scene::{plot_with_stats, Scene};
 use horizon::view::View;
@@ -40,6 +41,25 @@ fn run(args: &cli::Cli) -> Result<()> {
     scene.z_range = args.z_range;
     scene.grid = args.grid;
     scene.lines = args.lines.into();
+    scene.y_range = args.y_range;
+    scene.occlusion = args.occlusion.into();
+    scene.refine = match args.samples {
+        Some(k) if k < 2 => anyhow::bail!("--samples: needs at least 2 points per line, got {k}"),
+        Some(k) => {
+            // K points per line over n − 1 grid intervals: pieces per interval.
+            let n = match scene.lines {
+                horizon::Lines::Z => args.grid.1,
+                _ => args.grid.0,
+            };
+            Refine::Uniform((k - 1).div_ceil(n - 1).max(1))
+        }
+        None => {
+            if !(args.tolerance.is_finite() && args.tolerance > 0.0) {
+                anyhow::bail!("--tolerance: must be a positive number of mm");
+            }
+            Refine::Adaptive(args.tolerance)
+        }
+    };
     scene.view = View::new(args.view.0, args.view.1)?;
     scene.page = args.page;
     scene.margin = args.margin;
@@ -49,6 +69,27 @@ fn run(args: &cli::Cli) -> Result<()> {
     let t1 = Instant::now();
     let (drawing, stats) = plot_with_stats(&scene)?;
     let t_plot = t1.elapsed();
+    if let Some(a) = &stats.auto_clip {
+        let at: Vec<String> = a
+            .poles
+            .iter()
+            .map(|(x, z)| format!("({x:.4}, {z:.4})"))
+            .collect();
+        let side = |v: f64| {
+            if v.is_infinite() {
+                "-".to_string()
+            } else {
+                format!("{v:.6e}")
+            }
+        };
+        eprintln!(
+            "note: f diverges near {}; y is cut to the range {}:{} (a - side is not cut); \
+             set --y-range MIN:MAX to choose",
+            at.join(" and "),
+            side(a.clip.lo),
+            side(a.clip.hi)
+        );
+    }
 
     let out = args.output.as_deref().filter(|p| p.as_os_str() != "-");
     let format: Format = args
@@ -68,11 +109,18 @@ fn run(args: &cli::Cli) -> Result<()> {
     let t_write = t2.elapsed();
     if args.stats {
         eprintln!(
-            "parse {:.3} ms, plot {:.3} ms, write {:.3} ms\n\
+            "time: parse {:.3} ms, sample {:.3} ms, hidden-line removal {:.3} ms, write {:.3} ms (plot {:.3} ms)\n\
+             evaluations {}, occluders per interval {}x{}, lines {}\n\
              segments in {}, drawn {}, paths {}, drawn length {:.1} mm, silhouette peak {} bands",
             t_parse.as_secs_f64() * 1e3,
-            t_plot.as_secs_f64() * 1e3,
+            stats.sample_seconds * 1e3,
+            stats.hidden_seconds * 1e3,
             t_write.as_secs_f64() * 1e3,
+            t_plot.as_secs_f64() * 1e3,
+            stats.evaluations,
+            stats.occluders.0,
+            stats.occluders.1,
+            stats.items,
             stats.segments_in,
             stats.segments_drawn,
             drawing.paths.len(),

@@ -21,7 +21,7 @@ use glam::DVec2;
 use crate::drawing::{Drawing, Family, Page, Path};
 use crate::error::{Error, Result};
 use crate::expr::Expression;
-use crate::grid::{self, Grid};
+use crate::grid::{self, Clip, Grid, Refine};
 use crate::horizon::{Anchor, Horizon, DEFAULT_TOLERANCE_MM};
 use crate::view::{order, Projection, Scaling, View};
 
@@ -36,6 +36,27 @@ pub enum Lines {
     Both,
 }
 
+impl Lines {
+    /// Whether lines of `family` are drawn.
+    pub fn draws(self, family: Family) -> bool {
+        match self {
+            Lines::X => family == Family::X,
+            Lines::Z => family == Family::Z,
+            Lines::Both => true,
+        }
+    }
+}
+
+/// What hides the drawn lines.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Occlusion {
+    /// The opaque surface, refined in both directions to the sampling tolerance: lines
+    /// between the drawn ones, and the other family, hide without being drawn.
+    Surface,
+    /// Only the drawn lines hide (the lecture's classic behaviour, ridgeline style).
+    Lines,
+}
+
 /// Every setting of one plot.
 #[derive(Debug, Clone)]
 pub struct Scene {
@@ -45,10 +66,16 @@ pub struct Scene {
     pub x_range: (f64, f64),
     /// z range sampled, min < max.
     pub z_range: (f64, f64),
+    /// The y range kept; `None`: the rule of [`grid::auto_clip`].
+    pub y_range: Option<(f64, f64)>,
     /// Samples along x (number of z-lines) and along z (number of x-lines), each ≥ 2.
     pub grid: (usize, usize),
     /// Which families are drawn.
     pub lines: Lines,
+    /// What hides them.
+    pub occlusion: Occlusion,
+    /// How finely each line is sampled between grid points.
+    pub refine: Refine,
     /// The view.
     pub view: View,
     /// The page, millimetres.
@@ -70,16 +97,31 @@ pub const A4: Page = Page {
     height: 297.0,
 };
 
+/// Default sampling tolerance, page millimetres: lines are refined until within this of
+/// the true curve. Twice a plotter step, a sixth of a fine pen's width.
+pub const DEFAULT_SAMPLING_MM: f64 = 0.05;
+
+/// The most occluder lines put between two grid lines in [`Occlusion::Surface`].
+pub const MAX_OCCLUDER_REFINE: usize = 8;
+
+/// The most lattice points the occluder refinement may create (about 100 MB of samples
+/// and page points); beyond it the refinement is reduced.
+pub const MAX_LATTICE: usize = 4_000_000;
+
 impl Scene {
     /// A scene with the documented defaults: x and z in −3..3, a 40×40 grid, the
-    /// wireframe, view 30,30, A4, 10 mm margins, 0.3 mm pen.
+    /// wireframe, surface occlusion, adaptive sampling to 0.05 mm, view 30,30, A4, 10 mm
+    /// margins, 0.3 mm pen.
     pub fn new(expression: Expression) -> Scene {
         Scene {
             expression,
             x_range: (-3.0, 3.0),
             z_range: (-3.0, 3.0),
+            y_range: None,
             grid: (40, 40),
             lines: Lines::Both,
+            occlusion: Occlusion::Surface,
+            refine: Refine::Adaptive(DEFAULT_SAMPLING_MM),
             view: View::default(),
             page: A4,
             margin: 10.0,
@@ -93,6 +135,9 @@ impl Scene {
     pub fn validate(&self) -> Result<()> {
         check_range("--x-range", self.x_range)?;
         check_range("--z-range", self.z_range)?;
+        if let Some(r) = self.y_range {
+            check_range("--y-range", r)?;
+        }
         grid::check_size(self.grid.0, self.grid.1)?;
         View::new(self.view.azimuth, self.view.elevation)?;
         let Page { width, height } = self.page;
@@ -129,6 +174,18 @@ impl Scene {
                 "must be a non-negative number of mm",
             ));
         }
+        match self.refine {
+            Refine::Adaptive(t) if !(t.is_finite() && t > 0.0) => {
+                return Err(Error::setting(
+                    "--tolerance",
+                    "must be a positive number of mm",
+                ));
+            }
+            Refine::Uniform(0) => {
+                return Err(Error::setting("--samples", "must be at least 2"));
+            }
+            _ => {}
+        }
         if !(self.height.is_finite() && self.height >= 0.0) {
             return Err(Error::setting("--height", "must be a non-negative number"));
         }
@@ -153,7 +210,7 @@ pub fn check_range(what: &str, (lo, hi): (f64, f64)) -> Result<()> {
 /// One line handed to the horizon engine.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Item {
-    /// Page points in processing order; NaN points are breaks (undefined samples).
+    /// Page points in processing order; NaN points are breaks.
     pub points: Vec<DVec2>,
     /// The earlier item this one is joined to by surface.
     pub anchor: Option<usize>,
@@ -161,7 +218,8 @@ pub struct Item {
     pub draw: bool,
     /// The family of the curve it belongs to.
     pub family: Family,
-    /// Index of that curve within its family (row j for x-lines, column i for z-lines).
+    /// Index of that curve within its family's grid lines (row j for x-lines, column i
+    /// for z-lines); meaningful only for drawn items.
     pub line: usize,
     /// The curve's constant coordinate: z for x-lines, x for z-lines.
     pub at: f64,
@@ -170,114 +228,379 @@ pub struct Item {
 /// A scene ready for hidden-line removal.
 #[derive(Debug, Clone)]
 pub struct Prepared {
-    /// The samples.
+    /// The grid samples.
     pub grid: Grid,
     /// The projection, fitted to the page.
     pub projection: Projection,
+    /// The y range kept.
+    pub clip: Clip,
+    /// Set when the pole rule chose the y range (see [`grid::auto_clip`]).
+    pub auto_clip: Option<grid::AutoClip>,
+    /// Occluder lines per grid interval, along x and along z (1: none).
+    pub occluders: (usize, usize),
+    /// Evaluations of f, grid and refinement together.
+    pub evaluations: usize,
     /// The lines, in processing order.
     pub items: Vec<Item>,
+}
+
+/// Positions along one axis: the coordinate, and the grid index if it is a grid line.
+type Positions = Vec<(f64, Option<usize>)>;
+
+/// The grid coordinates `g` with `r − 1` evenly spaced positions put in each interval.
+fn refined(g: &[f64], r: usize) -> Positions {
+    let mut out = Vec::with_capacity((g.len() - 1) * r + 1);
+    for (k, w) in g.windows(2).enumerate() {
+        out.push((w[0], Some(k)));
+        for m in 1..r {
+            let t = m as f64 / r as f64;
+            out.push((w[0] * (1.0 - t) + w[1] * t, None));
+        }
+    }
+    out.push((g[g.len() - 1], Some(g.len() - 1)));
+    out
+}
+
+/// How many occluder intervals a grid interval needs along one axis so that chords
+/// between occluder lines sag less than `tol` mm: from the 99th percentile of the page
+/// second differences of the samples along that axis (sag ≈ |Δ²|/8, and r lines cut it by
+/// r²).
+fn occluder_factor(page: &[DVec2], nx: usize, nz: usize, along_x: bool, tol: f64) -> usize {
+    let mut sags: Vec<f64> = Vec::new();
+    let at = |i: usize, j: usize| page[j * nx + i];
+    if along_x {
+        for j in 0..nz {
+            for i in 1..nx.saturating_sub(1) {
+                let d = at(i - 1, j) - 2.0 * at(i, j) + at(i + 1, j);
+                if d.is_finite() {
+                    sags.push(d.length() / 8.0);
+                }
+            }
+        }
+    } else {
+        for j in 1..nz.saturating_sub(1) {
+            for i in 0..nx {
+                let d = at(i, j - 1) - 2.0 * at(i, j) + at(i, j + 1);
+                if d.is_finite() {
+                    sags.push(d.length() / 8.0);
+                }
+            }
+        }
+    }
+    if sags.is_empty() {
+        return 1;
+    }
+    sags.sort_by(f64::total_cmp);
+    let sag = sags[((sags.len() - 1) as f64 * 0.99).round() as usize];
+    ((sag / tol).sqrt().ceil() as usize).clamp(1, MAX_OCCLUDER_REFINE)
 }
 
 /// Samples the scene, fits it to the page and orders its lines.
 pub fn prepare(scene: &Scene) -> Result<Prepared> {
     scene.validate()?;
+    let expr = &scene.expression;
     let (nx, nz) = scene.grid;
-    let grid = grid::sample(&scene.expression, scene.x_range, scene.z_range, nx, nz)?;
-    let Some(y_extent) = grid.y_extent() else {
+    let grid = grid::sample(expr, scene.x_range, scene.z_range, nx, nz)?;
+    let mut evaluations = nx * nz;
+    let (clip, auto_clip) = match scene.y_range {
+        Some((lo, hi)) => (Clip { lo, hi }, None),
+        None => match grid::auto_clip(expr, &grid) {
+            Some(a) => (a.clip, Some(a)),
+            None => (Clip::NONE, None),
+        },
+    };
+    let kept = |y: f64| if clip.keeps(y) { y } else { f64::NAN };
+    let extent = grid
+        .ys
+        .iter()
+        .copied()
+        .map(kept)
+        .fold(None, |acc: Option<(f64, f64)>, y| {
+            if y.is_nan() {
+                return acc;
+            }
+            Some(match acc {
+                None => (y, y),
+                Some((lo, hi)) => (if y < lo { y } else { lo }, if y > hi { y } else { hi }),
+            })
+        });
+    let Some(y_extent) = extent else {
         return Err(Error::setting(
             "expression",
-            "it is undefined (NaN or infinite) at every sample of the domain",
+            if clip == Clip::NONE {
+                "it is undefined (NaN or infinite) at every sample of the domain".to_string()
+            } else {
+                format!("no sample lies in the y range {}:{}", clip.lo, clip.hi)
+            },
         ));
     };
     let scaling = Scaling::new(scene.x_range, scene.z_range, y_extent, scene.height);
     let samples = (0..nz).flat_map(|j| {
         let g = &grid;
-        (0..nx).map(move |i| (g.xs[i], g.y(i, j), g.zs[j]))
+        (0..nx).map(move |i| (g.xs[i], kept(g.y(i, j)), g.zs[j]))
     });
     let projection = Projection::new(scaling, scene.view).fit(samples, scene.page, scene.margin);
     let page: Vec<DVec2> = (0..nz)
         .flat_map(|j| {
             let g = &grid;
-            (0..nx).map(move |i| projection.to_page(g.xs[i], g.y(i, j), g.zs[j]))
+            (0..nx).map(move |i| projection.to_page(g.xs[i], kept(g.y(i, j)), g.zs[j]))
         })
         .collect();
-    let items = order_items(&grid, &projection, &page, scene.lines);
+
+    let sag_tol = match scene.refine {
+        Refine::Adaptive(t) => t,
+        Refine::Uniform(_) => DEFAULT_SAMPLING_MM,
+    };
+    let (mut rx, mut rz) = match scene.occlusion {
+        Occlusion::Lines => (1, 1),
+        Occlusion::Surface => (
+            occluder_factor(&page, nx, nz, true, sag_tol),
+            occluder_factor(&page, nx, nz, false, sag_tol),
+        ),
+    };
+    while ((nx - 1) * rx + 1) * ((nz - 1) * rz + 1) > MAX_LATTICE.max(nx * nz) {
+        if rx >= rz {
+            rx -= 1;
+        } else {
+            rz -= 1;
+        }
+    }
+    let px = refined(&grid.xs, rx);
+    let pz = refined(&grid.zs, rz);
+    let lattice = if rx == 1 && rz == 1 {
+        grid.clone()
+    } else {
+        evaluations += px.len() * pz.len();
+        grid::sample_at(
+            expr,
+            px.iter().map(|p| p.0).collect(),
+            pz.iter().map(|p| p.0).collect(),
+        )
+    };
+    let lines = Lines3 {
+        scene,
+        proj: &projection,
+        clip,
+        lattice: &lattice,
+        px: &px,
+        pz: &pz,
+    };
+    let (mut items, evals) = match (scene.occlusion, scene.lines) {
+        (Occlusion::Lines, Lines::X) => lines.single(Family::X),
+        (Occlusion::Lines, Lines::Z) => lines.single(Family::Z),
+        _ => lines.wireframe(),
+    };
+    evaluations += evals;
+    let projection = refit(&mut items, projection, scene.page, scene.margin);
     Ok(Prepared {
         grid,
         projection,
+        clip,
+        auto_clip,
+        occluders: (rx, rz),
+        evaluations,
         items,
     })
 }
 
-/// Lists the lines of `lines` in processing order (see the module doc).
-fn order_items(grid: &Grid, proj: &Projection, page: &[DVec2], lines: Lines) -> Vec<Item> {
-    let (nx, nz) = (grid.nx(), grid.nz());
-    let count = |f: Family| if f == Family::X { nz } else { nx };
-    let at = |f: Family, k: usize| {
-        if f == Family::X {
-            grid.zs[k]
-        } else {
-            grid.xs[k]
-        }
+/// Scales and moves every item point, and the projection with them, so that the drawing
+/// fills the page less its margins and is centred: refinement can find points beyond the
+/// grid samples that the first fit saw. The map is a similarity, so relative errors keep.
+fn refit(items: &mut [Item], proj: Projection, page: Page, margin: f64) -> Projection {
+    let (mut lo, mut hi) = (DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY));
+    for p in items
+        .iter()
+        .flat_map(|i| i.points.iter())
+        .filter(|p| p.is_finite())
+    {
+        lo = DVec2::new(lo.x.min(p.x), lo.y.min(p.y));
+        hi = DVec2::new(hi.x.max(p.x), hi.y.max(p.y));
+    }
+    if !(lo.x <= hi.x && lo.y <= hi.y) {
+        return proj;
+    }
+    let (aw, ah) = (page.width - 2.0 * margin, page.height - 2.0 * margin);
+    let size = hi - lo;
+    let kx = if size.x > 0.0 {
+        aw / size.x
+    } else {
+        f64::INFINITY
     };
-    // Point `t` along line `k` of family `f`.
-    let pt = |f: Family, k: usize, t: usize| match f {
-        Family::X => page[k * nx + t],
-        Family::Z => page[t * nx + k],
+    let ky = if size.y > 0.0 {
+        ah / size.y
+    } else {
+        f64::INFINITY
     };
-    let whole = |f: Family, k: usize, anchor: Option<usize>| Item {
-        points: order(count(f.other()), proj.points_ascending(f))
-            .into_iter()
-            .map(|t| pt(f, k, t))
-            .collect(),
-        anchor,
-        draw: true,
-        family: f,
-        line: k,
-        at: at(f, k),
-    };
-    let mut items = Vec::new();
-    match lines {
-        Lines::X | Lines::Z => {
-            let f = if lines == Lines::X {
-                Family::X
-            } else {
-                Family::Z
-            };
-            for k in order(count(f), proj.lines_ascending(f)) {
-                let anchor = items.len().checked_sub(1);
-                items.push(whole(f, k, anchor));
-            }
-        }
-        Lines::Both => {
-            let p = proj.primary();
-            let s = p.other();
-            let mut prev: Option<(usize, usize)> = None; // (line index, item index)
-            for k in order(count(p), proj.lines_ascending(p)) {
-                if let Some((kp, ip)) = prev {
-                    for b in order(count(s), proj.lines_ascending(s)) {
-                        items.push(Item {
-                            points: vec![pt(p, kp, b), pt(p, k, b)],
-                            anchor: Some(ip),
-                            draw: true,
-                            family: s,
-                            line: b,
-                            at: at(s, b),
-                        });
-                    }
-                }
-                let anchor = prev.map(|(_, ip)| ip);
-                prev = Some((k, items.len()));
-                items.push(whole(p, k, anchor));
+    let k = kx.min(ky);
+    let k = if k.is_finite() { k } else { 1.0 };
+    let new_lo = DVec2::new(
+        margin + 0.5 * (aw - k * size.x),
+        margin + 0.5 * (ah - k * size.y),
+    );
+    let map = |p: DVec2| new_lo + (p - lo) * k;
+    for item in items.iter_mut() {
+        for p in item.points.iter_mut() {
+            if p.is_finite() {
+                *p = map(*p);
             }
         }
     }
-    items
+    let o = map(DVec2::new(proj.ox, proj.oy));
+    Projection {
+        scale: proj.scale * k,
+        ox: o.x,
+        oy: o.y,
+        ..proj
+    }
+}
+
+/// Builds the lines of a scene from the lattice of samples.
+struct Lines3<'a> {
+    scene: &'a Scene,
+    proj: &'a Projection,
+    clip: Clip,
+    lattice: &'a Grid,
+    /// Lattice positions along x and along z.
+    px: &'a Positions,
+    pz: &'a Positions,
+}
+
+impl Lines3<'_> {
+    fn positions(&self, f: Family) -> &Positions {
+        // The positions of the lines of a family: x-lines sit at z positions.
+        match f {
+            Family::X => self.pz,
+            Family::Z => self.px,
+        }
+    }
+
+    /// Lattice value of line `k` of family `f` at its point `t`.
+    fn value(&self, f: Family, k: usize, t: usize) -> f64 {
+        match f {
+            Family::X => self.lattice.y(t, k),
+            Family::Z => self.lattice.y(k, t),
+        }
+    }
+
+    /// Traces line `k` of family `f` from lattice point `t0` to `t1` (either direction),
+    /// refined; returns the points and the evaluations made.
+    fn trace(&self, f: Family, k: usize, t0: usize, t1: usize) -> (Vec<DVec2>, usize) {
+        let c = self.positions(f)[k].0;
+        let along = self.positions(f.other());
+        let expr = &self.scene.expression;
+        let proj = self.proj;
+        let mut out = Vec::new();
+        let mut tracer = grid::Tracer {
+            f: |t: f64| match f {
+                Family::X => expr.eval(t, c),
+                Family::Z => expr.eval(c, t),
+            },
+            page: |t: f64, y: f64| match f {
+                Family::X => proj.to_page(t, y, c),
+                Family::Z => proj.to_page(c, y, t),
+            },
+            clip: self.clip,
+            refine: self.scene.refine,
+            evals: 0,
+            out: &mut out,
+        };
+        let steps: Vec<usize> = if t0 <= t1 {
+            (t0..=t1).collect()
+        } else {
+            (t1..=t0).rev().collect()
+        };
+        tracer.start(along[steps[0]].0, self.value(f, k, steps[0]));
+        for w in steps.windows(2) {
+            let (a, b) = (w[0], w[1]);
+            tracer.segment(
+                along[a].0,
+                self.value(f, k, a),
+                along[b].0,
+                self.value(f, k, b),
+            );
+        }
+        let evals = tracer.evals;
+        (out, evals)
+    }
+
+    fn item(&self, f: Family, k: usize, points: Vec<DVec2>, anchor: Option<usize>) -> Item {
+        let (at, grid_index) = self.positions(f)[k];
+        Item {
+            points,
+            anchor,
+            draw: self.scene.lines.draws(f) && grid_index.is_some(),
+            family: f,
+            line: grid_index.unwrap_or(usize::MAX),
+            at,
+        }
+    }
+
+    /// Whole lines of one family, front to back, each anchored to the one before.
+    fn single(&self, f: Family) -> (Vec<Item>, usize) {
+        let n_along = self.positions(f.other()).len();
+        let (t0, t1) = if self.proj.points_ascending(f) {
+            (0, n_along - 1)
+        } else {
+            (n_along - 1, 0)
+        };
+        let mut items = Vec::new();
+        let mut evals = 0;
+        for k in order(self.positions(f).len(), self.proj.lines_ascending(f)) {
+            let (pts, e) = self.trace(f, k, t0, t1);
+            evals += e;
+            let anchor = items.len().checked_sub(1);
+            items.push(self.item(f, k, pts, anchor));
+        }
+        (items, evals)
+    }
+
+    /// The wireframe order (see the module doc), over every lattice line.
+    fn wireframe(&self) -> (Vec<Item>, usize) {
+        let p = self.proj.primary();
+        let s = p.other();
+        let n_s = self.positions(s).len();
+        let (t0, t1) = if self.proj.points_ascending(p) {
+            (0, n_s - 1)
+        } else {
+            (n_s - 1, 0)
+        };
+        let mut items = Vec::new();
+        let mut evals = 0;
+        let mut prev: Option<(usize, usize)> = None; // (line, item index)
+        for k in order(self.positions(p).len(), self.proj.lines_ascending(p)) {
+            if let Some((kp, ip)) = prev {
+                for b in order(n_s, self.proj.lines_ascending(s)) {
+                    let (pts, e) = self.trace(s, b, kp, k);
+                    evals += e;
+                    items.push(self.item(s, b, pts, Some(ip)));
+                }
+            }
+            let (pts, e) = self.trace(p, k, t0, t1);
+            evals += e;
+            let anchor = prev.map(|(_, ip)| ip);
+            prev = Some((k, items.len()));
+            items.push(self.item(p, k, pts, anchor));
+        }
+        (items, evals)
+    }
 }
 
 /// Counts from one run of hidden-line removal.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct Stats {
+    /// Evaluations of f (grid, occluder lattice, refinement, edge search, pole probe
+    /// excluded).
+    pub evaluations: usize,
+    /// Occluder intervals per grid interval, along x and z.
+    pub occluders: (usize, usize),
+    /// Lines handed to the engine (drawn and occluders).
+    pub items: usize,
+    /// Seconds spent sampling and building lines.
+    pub sample_seconds: f64,
+    /// Seconds spent removing hidden lines.
+    pub hidden_seconds: f64,
+    /// The y range chosen by the pole rule, if it cut the surface.
+    pub auto_clip: Option<grid::AutoClip>,
     /// Segments handed to the engine.
     pub segments_in: usize,
     /// Segments in the drawn paths.
@@ -345,8 +668,16 @@ pub fn plot(scene: &Scene) -> Result<Drawing> {
 
 /// [`plot`], with the counts of the hidden-line stage.
 pub fn plot_with_stats(scene: &Scene) -> Result<(Drawing, Stats)> {
+    let t0 = std::time::Instant::now();
     let prepared = prepare(scene)?;
-    let (paths, stats) = remove_hidden(&prepared.items, scene.tolerance);
+    let t1 = std::time::Instant::now();
+    let (paths, mut stats) = remove_hidden(&prepared.items, scene.tolerance);
+    stats.sample_seconds = (t1 - t0).as_secs_f64();
+    stats.hidden_seconds = t1.elapsed().as_secs_f64();
+    stats.evaluations = prepared.evaluations;
+    stats.occluders = prepared.occluders;
+    stats.items = prepared.items.len();
+    stats.auto_clip = prepared.auto_clip.clone();
     let drawing = Drawing {
         expression: scene.expression.source().to_string(),
         x_range: [scene.x_range.0, scene.x_range.1],
@@ -371,6 +702,7 @@ mod tests {
     fn wireframe_order_puts_strip_pieces_before_the_far_line() {
         let mut s = scene("x*z");
         s.grid = (3, 4);
+        s.occlusion = Occlusion::Lines;
         let p = prepare(&s).unwrap();
         // Azimuth 30: x-lines primary, 4 of them, with 3 z-pieces in each of 3 strips.
         assert_eq!(p.items.len(), 4 + 3 * 3);
