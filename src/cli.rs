@@ -41,7 +41,7 @@ pub struct Cli {
 
     /// Samples N (square) or NXxNZ: NX along x (NX z-lines), NZ along z (NZ x-lines),
     /// both ends included.
-    #[arg(long, value_name = "N|NXxNZ", default_value = "40", value_parser = parse_grid)]
+    #[arg(long, value_name = "N|NXxNZ", default_value = "40", value_parser = parse_grid, allow_hyphen_values = true)]
     pub grid: (usize, usize),
 
     /// Which lines to draw: x (constant z), z (constant x) or both (the wireframe).
@@ -82,16 +82,31 @@ pub struct Cli {
     pub page: Page,
 
     /// Margin on every side, millimetres.
-    #[arg(long, value_name = "MM", default_value_t = 10.0)]
+    #[arg(
+        long,
+        value_name = "MM",
+        default_value_t = 10.0,
+        allow_hyphen_values = true
+    )]
     pub margin: f64,
 
     /// Pen width in millimetres (the SVG stroke width).
-    #[arg(long, value_name = "MM", default_value_t = 0.3)]
+    #[arg(
+        long,
+        value_name = "MM",
+        default_value_t = 0.3,
+        allow_hyphen_values = true
+    )]
     pub pen_width: f64,
 
     /// Height of the surface's box relative to its half-width: the samples' y extent is
     /// drawn from -H to +H while x and z run from -1 to 1.
-    #[arg(long, value_name = "H", default_value_t = 0.5)]
+    #[arg(
+        long,
+        value_name = "H",
+        default_value_t = 0.5,
+        allow_hyphen_values = true
+    )]
     pub height: f64,
 
     /// Print what the run did (counts, silhouette size, length drawn, times) to standard

@@ -207,7 +207,7 @@ fn diverges(expr: &Expression, grid: &Grid, sign: f64, median: f64) -> Option<(f
         grid.xs[nx - 1] / (nx - 1) as f64 - grid.xs[0] / (nx - 1) as f64,
         grid.zs[nz - 1] / (nz - 1) as f64 - grid.zs[0] / (nz - 1) as f64,
     );
-    let (v20, v30, at) = climb(f, at, best, h, bounds);
+    let (v20, v30, at) = climb(f, at, best, h, bounds)?;
     let growth = v30 - v20;
     (growth > reach && growth > 1e-3 * v20.abs()).then_some(at)
 }
@@ -218,21 +218,22 @@ fn diverges(expr: &Expression, grid: &Grid, sign: f64, median: f64) -> Option<(f
 /// angle at every try and the steps are no simple fraction of the grid spacing, so the
 /// climb never lands exactly on a pole that sits on a grid point (which would look like a
 /// finished climb). Returns the value when the step first reaches 2^−20 and 2^−30 of `h`,
-/// and where it ended.
+/// and where it ended; `None` if the climb did not get there within its move budget (no
+/// verdict).
 fn climb(
     f: impl Fn(f64, f64) -> f64,
     start: (f64, f64),
     v: f64,
     h: (f64, f64),
     bounds: (f64, f64, f64, f64),
-) -> (f64, f64, (f64, f64)) {
+) -> Option<(f64, f64, (f64, f64))> {
     const GOLDEN_ANGLE: f64 = 2.399_963_229_728_653;
     let (mut at, mut v) = (start, v);
     let mut turn = 0.0f64;
     let mut halvings = 0;
     let mut v20 = v;
     let mut moves = 0;
-    while halvings < 30 && moves < 2000 {
+    while halvings < 30 && moves < 10_000 {
         let scale = 0.707 * 0.5f64.powi(halvings);
         let mut best = (v, at);
         turn += GOLDEN_ANGLE;
@@ -255,7 +256,7 @@ fn climb(
             }
         }
     }
-    (v20, v, at)
+    (halvings == 30).then_some((v20, v, at))
 }
 
 /// The deepest an interval between two samples is halved while refining a line: at most
@@ -519,10 +520,18 @@ mod tests {
             ("exp(20*x)", 40, false),
             ("tanh(50*x)", 40, false),
             ("1e300*x*z", 40, false),
+            ("sin(x)*cos(z)", 2, false),
         ];
         for (f, n, pole) in cases {
             let e = Expression::parse(f).unwrap();
-            let g = sample(&e, (-3.0, 3.0), (-3.0, 3.0), n, n).unwrap();
+            let g = sample(
+                &e,
+                (-3.0, 3.0),
+                (-3.0, 3.0),
+                n,
+                if n == 2 { 1000 } else { n },
+            )
+            .unwrap();
             let a = auto_clip(&e, &g);
             assert_eq!(a.is_some(), pole, "{f} on {n}x{n}: {a:?}");
             if let Some(a) = a {

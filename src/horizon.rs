@@ -46,6 +46,10 @@ pub const DEFAULT_TOLERANCE_MM: f64 = 0.01;
 /// million times below anything a plotter can draw.
 pub const TOUCH_MM: f64 = 1e-9;
 
+/// Pieces whose ends are closer than this, in page millimetres, meet: one continues the
+/// other. Crossings computed at the two ends of a shared vertex can differ by rounding.
+pub const JOIN_MM: f64 = 1e-9;
+
 /// One band of one slab: covered between `lo` and `hi` for X in `[x0, x1]`, both bounds
 /// linear, given by their values at the slab's ends. `x0 == x1` marks a zero-width slab,
 /// left by a vertical run, that holds one covered interval at exactly that X.
@@ -145,6 +149,8 @@ struct Inputs<'a> {
     anchor: &'a [DVec2],
     anchor_id: u64,
     group: &'a [Rec],
+    /// Counts the slabs read: sources of one epoch resolve to the same segments.
+    epoch: u64,
 }
 
 impl Inputs<'_> {
@@ -162,21 +168,6 @@ impl Inputs<'_> {
             Src::Anchor(j) => self.anchor_id + j as u64,
         }
     }
-
-    fn eval(&self, s: Src, x: f64) -> f64 {
-        match s {
-            Src::Old { r, hi, .. } => {
-                let rec = &self.group[r as usize];
-                if hi {
-                    rec.hi(x)
-                } else {
-                    rec.lo(x)
-                }
-            }
-            Src::Line(j) => seg_at(self.line, j as usize, x),
-            Src::Anchor(j) => seg_at(self.anchor, j as usize, x),
-        }
-    }
 }
 
 #[inline]
@@ -185,18 +176,76 @@ fn seg_at(pts: &[DVec2], j: usize, x: f64) -> f64 {
     lerp(a.x, b.x, a.y, b.y, x)
 }
 
+/// Visible pieces, flat: the points of all pieces one after the other, and where each
+/// piece starts. Reused between calls so that processing a line allocates nothing in
+/// the common case.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct PieceBuf {
+    /// The points of every piece, in order.
+    pub points: Vec<DVec2>,
+    /// Index in `points` where each piece starts; a piece ends where the next starts.
+    pub starts: Vec<usize>,
+}
+
+impl PieceBuf {
+    /// Empties the buffer, keeping its memory.
+    pub fn clear(&mut self) {
+        self.points.clear();
+        self.starts.clear();
+    }
+
+    /// The pieces, each at least two points.
+    pub fn pieces(&self) -> impl Iterator<Item = &[DVec2]> + '_ {
+        let ends = self
+            .starts
+            .iter()
+            .skip(1)
+            .copied()
+            .chain(std::iter::once(self.points.len()));
+        self.starts
+            .iter()
+            .zip(ends)
+            .map(|(&a, b)| &self.points[a..b])
+    }
+
+    /// Reverses the direction of the pieces from piece `first` on, and their order.
+    fn reverse_from(&mut self, first: usize) {
+        if first >= self.starts.len() {
+            return;
+        }
+        let base = self.starts[first];
+        let lens: Vec<usize> = self.pieces().skip(first).map(|p| p.len()).collect();
+        self.points[base..].reverse();
+        self.starts.truncate(first);
+        let mut at = base;
+        for len in lens.into_iter().rev() {
+            self.starts.push(at);
+            at += len;
+        }
+    }
+}
+
 /// Collects visible pieces of one run as they are found, in order along the run.
-#[derive(Default)]
-struct Pieces {
-    done: Vec<Vec<DVec2>>,
-    cur: Vec<DVec2>,
+struct Pieces<'a> {
+    buf: &'a mut PieceBuf,
+    /// Where the current piece starts in `buf.points`, if one is open.
+    cur: Option<usize>,
     significant: bool,
-    /// The last point of `cur` lies inside a straight segment of the line (a silhouette
-    /// breakpoint), so a stretch that continues from it can replace it.
+    /// The last point of the current piece lies inside a straight segment of the line (a
+    /// silhouette breakpoint), so a stretch that continues from it can replace it.
     last_inner: bool,
 }
 
-impl Pieces {
+impl<'a> Pieces<'a> {
+    fn new(buf: &'a mut PieceBuf) -> Self {
+        Pieces {
+            buf,
+            cur: None,
+            significant: false,
+            last_inner: false,
+        }
+    }
+
     /// Adds the visible stretch from `a` to `b`; it continues the current piece if that
     /// ends exactly at `a`. `b_inner`: `b` is no vertex of the line, only a point on one of
     /// its segments, that a continuation may drop.
@@ -204,31 +253,41 @@ impl Pieces {
         if a == b {
             return;
         }
-        if self.cur.last() == Some(&a) {
+        if self.cur.is_some()
+            && self
+                .buf
+                .points
+                .last()
+                .is_some_and(|l| l.distance(a) <= JOIN_MM)
+        {
             if self.last_inner {
-                self.cur.pop();
+                self.buf.points.pop();
             }
         } else {
             self.close();
-            self.cur.push(a);
+            self.cur = Some(self.buf.points.len());
+            self.buf.points.push(a);
         }
-        self.cur.push(b);
+        self.buf.points.push(b);
         self.last_inner = b_inner;
         self.significant |= significant;
     }
 
     fn close(&mut self) {
-        if self.cur.len() >= 2 && self.significant {
-            self.done.push(std::mem::take(&mut self.cur));
-        } else {
-            self.cur.clear();
+        if let Some(start) = self.cur.take() {
+            if self.buf.points.len() - start >= 2 && self.significant {
+                self.buf.starts.push(start);
+            } else {
+                self.buf.points.truncate(start);
+            }
         }
         self.significant = false;
     }
+}
 
-    fn finish(mut self) -> Vec<Vec<DVec2>> {
+impl Drop for Pieces<'_> {
+    fn drop(&mut self) {
         self.close();
-        self.done
     }
 }
 
@@ -260,6 +319,10 @@ struct Scratch {
     hidden: Vec<(f64, f64)>,
     /// Parts of the current interval within the tolerance of a band.
     grown: Vec<(f64, f64)>,
+    /// The line being processed, without repeated points.
+    line: Vec<DVec2>,
+    /// A right-to-left run, reversed.
+    rev: Vec<DVec2>,
 }
 
 fn old_band(r: u32) -> OutBand {
@@ -341,33 +404,71 @@ impl Horizon {
     /// vertical run must come front to back. Where `anchor` is not defined, the line
     /// covers only itself.
     pub fn process(&mut self, line: &[DVec2], anchor: Option<&Anchor>) -> Vec<Vec<DVec2>> {
-        let (anchor, anchor_id): (&[DVec2], u64) = anchor.map_or((&[], 0), |a| (&a.pts, a.id));
-        let mut out: Vec<Vec<DVec2>> = Vec::new();
-        for run in runs(line) {
-            let pieces = match run {
-                Run::Forward(pts) => self.merge_monotone(&pts, (anchor, anchor_id)),
-                Run::Backward(mut pts) => {
-                    pts.reverse();
-                    let mut p = self.merge_monotone(&pts, (anchor, anchor_id));
-                    p.reverse();
-                    for piece in &mut p {
-                        piece.reverse();
-                    }
-                    p
+        let mut buf = PieceBuf::default();
+        let anchors: Vec<&Anchor> = anchor.into_iter().collect();
+        self.process_into(line, &anchors, &mut buf);
+        buf.pieces().map(|p| p.to_vec()).collect()
+    }
+
+    /// [`Horizon::process`] with a list of anchors, appending the pieces to `out`. At each
+    /// page X the strip reaches from the line to the first anchor defined there (so a
+    /// piece can be joined to its neighbour piece, and to the line in front of both where
+    /// the neighbour does not reach).
+    pub fn process_into(&mut self, line: &[DVec2], anchors: &[&Anchor], out: &mut PieceBuf) {
+        let anchors: Vec<(&[DVec2], u64)> = anchors.iter().map(|a| (&a.pts[..], a.id)).collect();
+        let mut pts = std::mem::take(&mut self.scratch.line);
+        let mut rev = std::mem::take(&mut self.scratch.rev);
+        let first_of_call = out.starts.len();
+        let mut i = 0;
+        while i < line.len() {
+            // One part between breaks, without repeated points.
+            pts.clear();
+            while i < line.len() && line[i].is_finite() {
+                if pts.last() != Some(&line[i]) {
+                    pts.push(line[i]);
                 }
-                Run::Vertical(pts) => self.merge_vertical(&pts, anchor),
-            };
-            for piece in pieces {
-                match out.last_mut() {
-                    Some(last) if last.last() == piece.first() => {
-                        last.extend_from_slice(&piece[1..]);
-                    }
-                    _ => out.push(piece),
+                i += 1;
+            }
+            i += 1;
+            let mut r = 0;
+            while r + 1 < pts.len() {
+                let dir = (pts[r + 1].x - pts[r].x).total_cmp(&0.0);
+                let mut e = r + 1;
+                while e + 1 < pts.len() && (pts[e + 1].x - pts[e].x).total_cmp(&0.0) == dir {
+                    e += 1;
                 }
+                let before = out.starts.len();
+                let run = &pts[r..=e];
+                match dir {
+                    std::cmp::Ordering::Greater => self.merge_monotone(run, &anchors, out),
+                    std::cmp::Ordering::Less => {
+                        rev.clear();
+                        rev.extend(run.iter().rev());
+                        self.merge_monotone(&rev, &anchors, out);
+                        out.reverse_from(before);
+                    }
+                    std::cmp::Ordering::Equal => {
+                        let q = anchors.iter().find_map(|a| anchor_value(a.0, run[0].x));
+                        self.merge_vertical(run, q, out)
+                    }
+                }
+                // Runs of one part share their end points: join pieces that meet there.
+                if before > first_of_call && before < out.starts.len() {
+                    let s0 = out.starts[before];
+                    if out.points[s0 - 1] == out.points[s0] {
+                        out.points.remove(s0);
+                        out.starts.remove(before);
+                        for st in &mut out.starts[before..] {
+                            *st -= 1;
+                        }
+                    }
+                }
+                r = e;
             }
         }
+        self.scratch.line = pts;
+        self.scratch.rev = rev;
         self.peak = self.peak.max(self.breakpoints());
-        out
     }
 
     /// Moves the cursor so that `left` holds exactly the records that end at or before `x`.
@@ -389,17 +490,13 @@ impl Horizon {
     }
 
     /// Merges a run whose X strictly increases.
-    fn merge_monotone(
-        &mut self,
-        line: &[DVec2],
-        (anchor, anchor_id): (&[DVec2], u64),
-    ) -> Vec<Vec<DVec2>> {
+    fn merge_monotone(&mut self, line: &[DVec2], anchors: &[(&[DVec2], u64)], out: &mut PieceBuf) {
         let line_id = fresh_ids(line.len());
         let a = line[0].x;
         let b = line[line.len() - 1].x;
         self.seek(a);
         let tol = self.tolerance;
-        let mut pieces = Pieces::default();
+        let mut pieces = Pieces::new(out);
         let mut emit = Emitter::default();
         let mut sc = std::mem::take(&mut self.scratch);
 
@@ -410,9 +507,13 @@ impl Horizon {
             _ => a,
         };
         let mut j = 0usize; // current segment of the line: line[j]..line[j+1]
-        let mut k = anchor.partition_point(|p| p.x <= a).saturating_sub(1);
+        let mut ks: Vec<usize> = anchors
+            .iter()
+            .map(|an| an.0.partition_point(|p| p.x <= a).saturating_sub(1))
+            .collect();
         let mut group_end = f64::NEG_INFINITY; // end of the slab (or gap) being read
         let mut in_gap = true;
+        let mut epoch = 0u64;
 
         loop {
             if u >= b && (in_gap || u >= group_end) {
@@ -444,6 +545,7 @@ impl Horizon {
                         }
                         in_gap = false;
                         group_end = first.x1;
+                        epoch += 1;
                     }
                     Some(r) => {
                         in_gap = true;
@@ -470,19 +572,33 @@ impl Horizon {
             } else if u < a {
                 v = v.min(a);
             }
-            let mut anchor_here = line_here
-                && anchor.len() >= 2
-                && anchor[0].x <= u
-                && u < anchor[anchor.len() - 1].x;
-            if anchor_here {
-                while anchor[k + 1].x <= u {
-                    k += 1;
+            // The first anchor defined over [u, v] joins the strip.
+            let mut active: Option<usize> = None;
+            if line_here {
+                for (n, an) in anchors.iter().enumerate() {
+                    let an = an.0;
+                    if an.len() < 2 {
+                        continue;
+                    }
+                    if an[0].x <= u && u < an[an.len() - 1].x {
+                        let kn = &mut ks[n];
+                        while an[*kn + 1].x <= u {
+                            *kn += 1;
+                        }
+                        v = v.min(an[*kn + 1].x);
+                        if active.is_none() && an[*kn].y.is_finite() && an[*kn + 1].y.is_finite() {
+                            active = Some(n);
+                        }
+                    } else if an[0].x > u {
+                        v = v.min(an[0].x);
+                    }
                 }
-                v = v.min(anchor[k + 1].x);
-                anchor_here = anchor[k].y.is_finite() && anchor[k + 1].y.is_finite();
-            } else if line_here && anchor.len() >= 2 && anchor[0].x > u {
-                v = v.min(anchor[0].x);
             }
+            let anchor_here = active.is_some();
+            let (anchor, anchor_id, k) = match active {
+                Some(n) => (anchors[n].0, anchors[n].1, ks[n]),
+                None => (&[][..], 0, 0),
+            };
             debug_assert!(v > u, "sweep must advance: {u} -> {v}");
 
             let Scratch {
@@ -491,6 +607,7 @@ impl Horizon {
                 bands,
                 hidden,
                 grown,
+                ..
             } = &mut sc;
             let inputs = Inputs {
                 line,
@@ -498,6 +615,7 @@ impl Horizon {
                 anchor,
                 anchor_id,
                 group,
+                epoch,
             };
             if !line_here {
                 bands.clear();
@@ -509,6 +627,19 @@ impl Horizon {
 
             let pu = seg_at(line, j, u);
             let pv = seg_at(line, j, v);
+            // The common case in a dense wireframe: one band, and the line (and its anchor)
+            // strictly inside it. Nothing is visible and nothing changes.
+            if let [r] = group.as_slice() {
+                let inside =
+                    |a: f64, b: f64| r.lo(u) < a && a < r.hi(u) && r.lo(v) < b && b < r.hi(v);
+                if inside(pu, pv)
+                    && (!anchor_here || inside(seg_at(anchor, k, u), seg_at(anchor, k, v)))
+                {
+                    emit.push(u, v, &[old_band(0)], &inputs, &mut self.left);
+                    u = v;
+                    continue;
+                }
+            }
             let v_is_vertex = v == line[j + 1].x;
             visible_in(
                 (u, v, pu, pv, v_is_vertex),
@@ -547,8 +678,10 @@ impl Horizon {
             if anchor_here {
                 cross(splits, pu - qu, pv - qv);
             }
-            splits.sort_by(f64::total_cmp);
-            splits.dedup();
+            if splits.len() > 1 {
+                splits.sort_by(f64::total_cmp);
+                splits.dedup();
+            }
             splits.push(v);
 
             let mut s = u;
@@ -604,11 +737,10 @@ impl Horizon {
         }
         emit.flush(&mut self.left);
         self.scratch = sc;
-        pieces.finish()
     }
 
     /// Merges a vertical run at page X `points[0].x`, its points front to back.
-    fn merge_vertical(&mut self, points: &[DVec2], anchor: &[DVec2]) -> Vec<Vec<DVec2>> {
+    fn merge_vertical(&mut self, points: &[DVec2], anchor: Option<f64>, out: &mut PieceBuf) {
         let c = points[0].x;
         self.seek(c);
         // Split a slab that holds c inside it, so the zero-width slab can go between.
@@ -670,7 +802,7 @@ impl Horizon {
 
         let tol = self.tolerance;
         let expanded: Vec<(f64, f64)> = cover.iter().map(|&(l, h)| (l - tol, h + tol)).collect();
-        let mut pieces = Pieces::default();
+        let mut pieces = Pieces::new(out);
         let (mut hlo, mut hhi) = (points[0].y, points[0].y);
         for w in points.windows(2) {
             let (y0, y1) = (w[0].y, w[1].y);
@@ -689,7 +821,7 @@ impl Horizon {
             hlo = hlo.min(y1);
             hhi = hhi.max(y1);
         }
-        if let Some(q) = anchor_value(anchor, c) {
+        if let Some(q) = anchor {
             hlo = hlo.min(q);
             hhi = hhi.max(q);
         }
@@ -708,7 +840,6 @@ impl Horizon {
                 hi_id: ids + 2 * n as u64 + 1,
             });
         }
-        pieces.finish()
     }
 }
 
@@ -738,8 +869,8 @@ fn visible_in(
         }
         // Grown by the tolerance, perpendicular to each bound.
         let w = r.x1 - r.x0;
-        let eh = tol * f64::hypot(1.0, (r.hi1 - r.hi0) / w);
-        let el = tol * f64::hypot(1.0, (r.lo1 - r.lo0) / w);
+        let eh = tol * secant((r.hi1 - r.hi0) / w);
+        let el = tol * secant((r.lo1 - r.lo0) / w);
         if let Some(iv) = inside(u, v, pu - hu - eh, pv - hv - eh, lu - el - pu, lv - el - pv) {
             grown.push(iv);
         }
@@ -754,6 +885,16 @@ fn visible_in(
             pieces.add(at(s), at(hs), significant, hs == v && !v_is_vertex);
         }
         s = s.max(he);
+    }
+}
+
+/// √(1 + s²): how much farther, vertically, a line of slope `s` is than perpendicularly.
+#[inline]
+fn secant(s: f64) -> f64 {
+    if s.abs() < 1e150 {
+        (1.0 + s * s).sqrt()
+    } else {
+        s.abs()
     }
 }
 
@@ -784,6 +925,9 @@ fn covers(iv: &[(f64, f64)], s: f64, e: f64) -> bool {
 
 /// Sorts intervals and merges those that overlap or touch.
 fn union_intervals(iv: &mut Vec<(f64, f64)>) {
+    if iv.len() <= 1 {
+        return;
+    }
     iv.sort_by(|a, b| a.0.total_cmp(&b.0));
     let mut out: Vec<(f64, f64)> = Vec::with_capacity(iv.len());
     for &(a, b) in iv.iter() {
@@ -884,49 +1028,70 @@ impl Anchor {
     }
 }
 
-/// A piece of a line over which its page X strictly increases, strictly decreases, or
-/// stays the same.
-#[derive(Debug, PartialEq)]
-enum Run {
-    Forward(Vec<DVec2>),
-    Backward(Vec<DVec2>),
-    Vertical(Vec<DVec2>),
+/// A bound as the straight segment it lies on, with that segment's identifier.
+#[derive(Debug, Clone, Copy)]
+struct Lin {
+    x0: f64,
+    v0: f64,
+    x1: f64,
+    v1: f64,
+    id: u64,
 }
 
-/// Splits a polyline into runs: at non-finite points (breaks) and where X turns.
-/// Consecutive equal points are dropped; runs share their end points.
-fn runs(line: &[DVec2]) -> Vec<Run> {
-    let mut out = Vec::new();
-    for part in line.split(|p| !p.is_finite()) {
-        let mut pts: Vec<DVec2> = part.to_vec();
-        pts.dedup();
-        let mut i = 0;
-        while i + 1 < pts.len() {
-            let dir = (pts[i + 1].x - pts[i].x).total_cmp(&0.0);
-            let mut e = i + 1;
-            while e + 1 < pts.len() && (pts[e + 1].x - pts[e].x).total_cmp(&0.0) == dir {
-                e += 1;
+impl Lin {
+    fn at(&self, x: f64) -> f64 {
+        lerp(self.x0, self.x1, self.v0, self.v1, x)
+    }
+}
+
+impl Inputs<'_> {
+    fn lin(&self, s: Src) -> Lin {
+        match s {
+            Src::Old { r, hi } => {
+                let rec = &self.group[r as usize];
+                let (v0, v1, id) = if hi {
+                    (rec.hi0, rec.hi1, rec.hi_id)
+                } else {
+                    (rec.lo0, rec.lo1, rec.lo_id)
+                };
+                Lin {
+                    x0: rec.x0,
+                    v0,
+                    x1: rec.x1,
+                    v1,
+                    id,
+                }
             }
-            let run = pts[i..=e].to_vec();
-            out.push(match dir {
-                std::cmp::Ordering::Greater => Run::Forward(run),
-                std::cmp::Ordering::Less => Run::Backward(run),
-                std::cmp::Ordering::Equal => Run::Vertical(run),
-            });
-            i = e;
+            Src::Line(j) => seg_lin(self.line, j as usize, self.line_id),
+            Src::Anchor(j) => seg_lin(self.anchor, j as usize, self.anchor_id),
         }
     }
-    out
+}
+
+fn seg_lin(pts: &[DVec2], j: usize, base: u64) -> Lin {
+    let (a, b) = (pts[j], pts[j + 1]);
+    Lin {
+        x0: a.x,
+        v0: a.y,
+        x1: b.x,
+        v1: b.y,
+        id: base + j as u64,
+    }
 }
 
 /// Writes merged slabs to the left of the cursor, joining a slab to the one before it when
-/// every bound continues the same straight segment.
+/// every bound continues the same straight segment. The values at a slab's right end are
+/// computed only when it is written, from the segments its bounds lie on.
 #[derive(Default)]
 struct Emitter {
     x0: f64,
     x1: f64,
-    /// Per band: ids of its bounds, then lo and hi at x0 and x1.
-    bands: Vec<(u64, u64, f64, f64, f64, f64)>,
+    /// Per band: its lower and upper bound.
+    bands: Vec<(Lin, Lin)>,
+    /// Per band: lower and upper value at x0.
+    first: Vec<(f64, f64)>,
+    /// The epoch of the inputs `bands` were last resolved from.
+    epoch: u64,
     open: bool,
 }
 
@@ -943,35 +1108,39 @@ impl Emitter {
                 .bands
                 .iter()
                 .zip(bands)
-                .all(|(a, b)| a.0 == inp.id(b.lo) && a.1 == inp.id(b.hi));
+                .all(|(a, b)| a.0.id == inp.id(b.lo) && a.1.id == inp.id(b.hi));
         if same {
             self.x1 = t;
-            for (ob, b) in self.bands.iter_mut().zip(bands) {
-                ob.3 = inp.eval(b.lo, t);
-                ob.5 = inp.eval(b.hi, t);
+            // Same segments; within one epoch the copies are identical, and across epochs
+            // the latest copy's ends are nearest to t (an old slab's own ends give its
+            // stored values exactly).
+            if inp.epoch != self.epoch {
+                self.epoch = inp.epoch;
+                for (ob, b) in self.bands.iter_mut().zip(bands) {
+                    ob.0 = inp.lin(b.lo);
+                    ob.1 = inp.lin(b.hi);
+                }
             }
             return;
         }
         self.flush(left);
         self.open = true;
+        self.epoch = inp.epoch;
         self.x0 = s;
         self.x1 = t;
         self.bands.clear();
+        self.first.clear();
         for b in bands {
-            self.bands.push((
-                inp.id(b.lo),
-                inp.id(b.hi),
-                inp.eval(b.lo, s),
-                inp.eval(b.lo, t),
-                inp.eval(b.hi, s),
-                inp.eval(b.hi, t),
-            ));
+            let (lo, hi) = (inp.lin(b.lo), inp.lin(b.hi));
+            self.first.push((lo.at(s), hi.at(s)));
+            self.bands.push((lo, hi));
         }
     }
 
     fn flush(&mut self, left: &mut Vec<Rec>) {
         if self.open {
-            for &(lo_id, hi_id, lo0, lo1, hi0, hi1) in &self.bands {
+            for (&(lo, hi), &(lo0, hi0)) in self.bands.iter().zip(&self.first) {
+                let (lo1, hi1) = (lo.at(self.x1), hi.at(self.x1));
                 left.push(Rec {
                     x0: self.x0,
                     x1: self.x1,
@@ -980,8 +1149,8 @@ impl Emitter {
                     // Bounds that cross by rounding at an exact crossing are made equal.
                     hi0: if hi0 < lo0 { lo0 } else { hi0 },
                     hi1: if hi1 < lo1 { lo1 } else { hi1 },
-                    lo_id,
-                    hi_id,
+                    lo_id: lo.id,
+                    hi_id: hi.id,
                 });
             }
             self.open = false;
@@ -1266,21 +1435,32 @@ mod tests {
     }
 
     #[test]
-    fn runs_split_where_x_turns() {
-        let r = runs(&pl(&[
-            (0.0, 0.0),
-            (1.0, 1.0),
-            (1.0, 2.0),
-            (0.5, 3.0),
-            (0.5, 3.0),
-        ]));
-        assert_eq!(
-            r,
-            vec![
-                Run::Forward(pl(&[(0.0, 0.0), (1.0, 1.0)])),
-                Run::Vertical(pl(&[(1.0, 1.0), (1.0, 2.0)])),
-                Run::Backward(pl(&[(1.0, 2.0), (0.5, 3.0)])),
-            ]
+    fn lines_that_turn_are_split_into_runs_and_joined_again() {
+        // Right, up (vertical), then left: one continuous visible path.
+        let mut h = Horizon::new(0.01);
+        assert_pieces!(
+            run(
+                &mut h,
+                &[(0.0, 0.0), (1.0, 1.0), (1.0, 2.0), (0.5, 3.0), (0.5, 3.0)],
+                None
+            ),
+            vec![vec![(0.0, 0.0), (1.0, 1.0), (1.0, 2.0), (0.5, 3.0)]]
+        );
+        // Breaks at non-finite points split a line into separate pieces.
+        let mut h = Horizon::new(0.01);
+        assert_pieces!(
+            run(
+                &mut h,
+                &[
+                    (0.0, 0.0),
+                    (1.0, 0.0),
+                    (f64::NAN, 0.0),
+                    (2.0, 0.0),
+                    (3.0, 0.0)
+                ],
+                None
+            ),
+            vec![vec![(0.0, 0.0), (1.0, 0.0)], vec![(2.0, 0.0), (3.0, 0.0)]]
         );
     }
 }

@@ -73,21 +73,16 @@ fn run(args: &cli::Cli) -> Result<()> {
         let at: Vec<String> = a
             .poles
             .iter()
-            .map(|(x, z)| format!("({x:.4}, {z:.4})"))
+            .map(|(x, z)| format!("({}, {})", short(*x), short(*z)))
             .collect();
-        let side = |v: f64| {
-            if v.is_infinite() {
-                "-".to_string()
-            } else {
-                format!("{v:.6e}")
-            }
+        let range = match (a.clip.lo.is_finite(), a.clip.hi.is_finite()) {
+            (true, true) => format!("to {}:{}", short(a.clip.lo), short(a.clip.hi)),
+            (false, _) => format!("above {}", short(a.clip.hi)),
+            (_, false) => format!("below {}", short(a.clip.lo)),
         };
         eprintln!(
-            "note: f diverges near {}; y is cut to the range {}:{} (a - side is not cut); \
-             set --y-range MIN:MAX to choose",
+            "note: f diverges near {}; y is cut {range} (set --y-range MIN:MAX to choose)",
             at.join(" and "),
-            side(a.clip.lo),
-            side(a.clip.hi)
         );
     }
 
@@ -165,4 +160,27 @@ fn write_atomically(
         return Err(e).with_context(|| format!("cannot write {}", path.display()));
     }
     Ok(())
+}
+
+/// A number for a message: six significant digits, no trailing zeros.
+fn short(v: f64) -> String {
+    if v == 0.0 {
+        return "0".into();
+    }
+    if (1e-4..1e6).contains(&v.abs()) {
+        let digits = (5 - v.abs().log10().floor() as i32).max(0) as usize;
+        let t = format!("{v:.digits$}");
+        let t = if t.contains('.') {
+            t.trim_end_matches('0').trim_end_matches('.').to_string()
+        } else {
+            t
+        };
+        if t == "-0" {
+            "0".into()
+        } else {
+            t
+        }
+    } else {
+        format!("{v:.5e}")
+    }
 }

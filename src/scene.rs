@@ -22,7 +22,7 @@ use crate::drawing::{Drawing, Family, Page, Path};
 use crate::error::{Error, Result};
 use crate::expr::Expression;
 use crate::grid::{self, Clip, Grid, Refine};
-use crate::horizon::{Anchor, Horizon, DEFAULT_TOLERANCE_MM};
+use crate::horizon::{Anchor, Horizon, PieceBuf, DEFAULT_TOLERANCE_MM, JOIN_MM};
 use crate::view::{order, Projection, Scaling, View};
 
 /// Which lines are drawn.
@@ -212,8 +212,9 @@ pub fn check_range(what: &str, (lo, hi): (f64, f64)) -> Result<()> {
 pub struct Item {
     /// Page points in processing order; NaN points are breaks.
     pub points: Vec<DVec2>,
-    /// The earlier item this one is joined to by surface.
-    pub anchor: Option<usize>,
+    /// The earlier items this one is joined to by surface: at each page X the strip
+    /// reaches from this line to the first of them that is defined there.
+    pub anchors: Vec<usize>,
     /// Whether its visible pieces are drawn (otherwise it only hides).
     pub draw: bool,
     /// The family of the curve it belongs to.
@@ -290,8 +291,8 @@ fn occluder_factor(page: &[DVec2], nx: usize, nz: usize, along_x: bool, tol: f64
     if sags.is_empty() {
         return 1;
     }
-    sags.sort_by(f64::total_cmp);
-    let sag = sags[((sags.len() - 1) as f64 * 0.99).round() as usize];
+    let k = ((sags.len() - 1) as f64 * 0.99).round() as usize;
+    let sag = *sags.select_nth_unstable_by(k, f64::total_cmp).1;
     ((sag / tol).sqrt().ceil() as usize).clamp(1, MAX_OCCLUDER_REFINE)
 }
 
@@ -523,11 +524,11 @@ impl Lines3<'_> {
         (out, evals)
     }
 
-    fn item(&self, f: Family, k: usize, points: Vec<DVec2>, anchor: Option<usize>) -> Item {
+    fn item(&self, f: Family, k: usize, points: Vec<DVec2>, anchors: Vec<usize>) -> Item {
         let (at, grid_index) = self.positions(f)[k];
         Item {
             points,
-            anchor,
+            anchors,
             draw: self.scene.lines.draws(f) && grid_index.is_some(),
             family: f,
             line: grid_index.unwrap_or(usize::MAX),
@@ -548,8 +549,8 @@ impl Lines3<'_> {
         for k in order(self.positions(f).len(), self.proj.lines_ascending(f)) {
             let (pts, e) = self.trace(f, k, t0, t1);
             evals += e;
-            let anchor = items.len().checked_sub(1);
-            items.push(self.item(f, k, pts, anchor));
+            let anchors = items.len().checked_sub(1).into_iter().collect();
+            items.push(self.item(f, k, pts, anchors));
         }
         (items, evals)
     }
@@ -568,18 +569,28 @@ impl Lines3<'_> {
         let mut evals = 0;
         let mut prev: Option<(usize, usize)> = None; // (line, item index)
         for k in order(self.positions(p).len(), self.proj.lines_ascending(p)) {
+            let mut anchors = Vec::new();
             if let Some((kp, ip)) = prev {
+                // Each piece is joined to the piece before it in the strip (the cells
+                // between them), and to the line in front where that piece does not reach.
+                let first = items.len();
                 for b in order(n_s, self.proj.lines_ascending(s)) {
                     let (pts, e) = self.trace(s, b, kp, k);
                     evals += e;
-                    items.push(self.item(s, b, pts, Some(ip)));
+                    let mut a = vec![ip];
+                    if items.len() > first {
+                        a.insert(0, items.len() - 1);
+                    }
+                    items.push(self.item(s, b, pts, a));
                 }
+                // The far line is joined to the near one, and beyond the near one's ends
+                // to the strip's edge pieces.
+                anchors = vec![ip, first, items.len() - 1];
             }
             let (pts, e) = self.trace(p, k, t0, t1);
             evals += e;
-            let anchor = prev.map(|(_, ip)| ip);
             prev = Some((k, items.len()));
-            items.push(self.item(p, k, pts, anchor));
+            items.push(self.item(p, k, pts, anchors));
         }
         (items, evals)
     }
@@ -618,34 +629,51 @@ pub fn remove_hidden(items: &[Item], tolerance: f64) -> (Vec<Path>, Stats) {
     let mut engine = Horizon::new(tolerance);
     let mut anchors: Vec<Option<Option<Anchor>>> = vec![None; items.len()];
     let mut paths: Vec<Path> = Vec::new();
-    // The index in `paths` of the last path of each curve, to join runs that meet.
-    let mut last: std::collections::HashMap<(Family, usize), usize> = Default::default();
+    // The index in `paths` of the last path of each curve (by family, then grid index),
+    // to join runs that meet.
+    let lines = items
+        .iter()
+        .filter(|i| i.draw)
+        .map(|i| i.line + 1)
+        .max()
+        .unwrap_or(0);
+    let mut last: [Vec<usize>; 2] = [vec![usize::MAX; lines], vec![usize::MAX; lines]];
     let mut stats = Stats::default();
+    let mut buf = PieceBuf::default();
     for item in items {
         stats.segments_in += item.points.len().saturating_sub(1);
-        let anchor = item.anchor.and_then(|a| {
-            anchors[a]
-                .get_or_insert_with(|| Anchor::new(&items[a].points))
-                .as_ref()
-        });
-        let pieces = engine.process(&item.points, anchor);
+        for &a in &item.anchors {
+            if anchors[a].is_none() {
+                anchors[a] = Some(Anchor::new(&items[a].points));
+            }
+        }
+        let list: Vec<&Anchor> = item
+            .anchors
+            .iter()
+            .filter_map(|&a| anchors[a].as_ref().and_then(|x| x.as_ref()))
+            .collect();
+        buf.clear();
+        engine.process_into(&item.points, &list, &mut buf);
         if !item.draw {
             continue;
         }
-        for piece in pieces {
-            let key = (item.family, item.line);
-            if let Some(&p) = last.get(&key) {
-                let path = &mut paths[p];
-                if path.points.last() == piece.first() {
+        let slot = &mut last[item.family as usize][item.line];
+        for piece in buf.pieces() {
+            if let Some(path) = paths.get_mut(*slot) {
+                if path
+                    .points
+                    .last()
+                    .is_some_and(|l| l.distance(piece[0]) <= JOIN_MM)
+                {
                     path.points.extend_from_slice(&piece[1..]);
                     continue;
                 }
             }
-            last.insert(key, paths.len());
+            *slot = paths.len();
             paths.push(Path {
                 family: item.family,
                 at: item.at,
-                points: piece,
+                points: piece.to_vec(),
             });
         }
     }
@@ -718,8 +746,9 @@ mod tests {
         assert_eq!(xs, vec![0, 1, 2, 3]);
         let zs: Vec<usize> = p.items[1..4].iter().map(|i| i.line).collect();
         assert_eq!(zs, vec![0, 1, 2]);
-        assert_eq!(p.items[1].anchor, Some(0));
-        assert_eq!(p.items[4].anchor, Some(0));
+        assert_eq!(p.items[1].anchors, vec![0]);
+        assert_eq!(p.items[2].anchors, vec![1, 0]);
+        assert_eq!(p.items[4].anchors, vec![0, 1, 3]);
     }
 
     #[test]
