@@ -109,6 +109,37 @@ pub struct Cli {
     )]
     pub height: f64,
 
+    /// Turn the page to landscape (swap its width and height).
+    #[arg(long)]
+    pub landscape: bool,
+
+    /// What to do with hidden parts of lines: leave them out, or draw them dashed,
+    /// dotted or whole on a pen (layer) of their own.
+    #[arg(long, value_enum, default_value_t = HiddenArg::Omit)]
+    pub hidden: HiddenArg,
+
+    /// Dash pattern for --hidden dashed: millimetres on, millimetres off.
+    #[arg(long, value_name = "ON,OFF", default_value = "1,1", value_parser = parse_dash)]
+    pub dash: (f64, f64),
+
+    /// What to do with parts seen from below (the underside): draw them with the rest,
+    /// on a pen (layer) of their own, or leave them out.
+    #[arg(long, value_enum, default_value_t = UndersideArg::Same)]
+    pub underside: UndersideArg,
+
+    /// Output resolution in mm: points that move the drawing by less are dropped, and
+    /// nothing shorter is written. Default: one plotter unit for HPGL, 0.01 mm for SVG.
+    #[arg(long, value_name = "MM")]
+    pub resolution: Option<f64>,
+
+    /// HPGL device: its plotter unit, plot area and pens (generic: 40 units per mm).
+    #[arg(long, value_name = "NAME", default_value = "generic", value_parser = parse_device)]
+    pub device: horizon::output::hpgl::Device,
+
+    /// HPGL pen speed in cm/s (writes VS).
+    #[arg(long, value_name = "CM/S")]
+    pub speed: Option<f64>,
+
     /// Print what the run did (counts, silhouette size, length drawn, times) to standard
     /// error.
     #[arg(long)]
@@ -157,6 +188,30 @@ impl From<OcclusionArg> for horizon::Occlusion {
             OcclusionArg::Lines => horizon::Occlusion::Lines,
         }
     }
+}
+
+/// `--hidden` values.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum HiddenArg {
+    /// Leave hidden parts out.
+    Omit,
+    /// Dashes on their own pen.
+    Dashed,
+    /// Dots on their own pen.
+    Dotted,
+    /// Whole lines on their own pen.
+    Pen,
+}
+
+/// `--underside` values.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum UndersideArg {
+    /// With the visible lines.
+    Same,
+    /// On their own pen.
+    Pen,
+    /// Left out.
+    Omit,
 }
 
 /// `--format` values.
@@ -252,6 +307,29 @@ pub fn parse_view(s: &str) -> Result<(f64, f64), String> {
         other => other.to_string(),
     })?;
     Ok((az, el))
+}
+
+/// `ON,OFF` dash lengths in millimetres.
+pub fn parse_dash(s: &str) -> Result<(f64, f64), String> {
+    let (a, b) = s
+        .split_once(',')
+        .ok_or_else(|| format!("expected ON,OFF in mm, got `{s}`"))?;
+    let (on, off) = (number(a, "ON")?, number(b, "OFF")?);
+    if on <= 0.0 || off <= 0.0 {
+        return Err(format!("dash lengths must be positive, got {on},{off}"));
+    }
+    Ok((on, off))
+}
+
+/// An HPGL device name.
+pub fn parse_device(s: &str) -> Result<horizon::output::hpgl::Device, String> {
+    horizon::output::hpgl::Device::by_name(s.trim()).ok_or_else(|| {
+        let names: Vec<&str> = horizon::output::hpgl::DEVICES
+            .iter()
+            .map(|d| d.name)
+            .collect();
+        format!("unknown device `{s}`; known: {}", names.join(", "))
+    })
 }
 
 /// A page name or `WxH` in millimetres.

@@ -40,6 +40,8 @@ pub struct Path {
     pub family: Family,
     /// The constant coordinate of that curve: z for [`Family::X`], x for [`Family::Z`].
     pub at: f64,
+    /// Whether the run is seen from above, seen from below (the underside), or hidden.
+    pub kind: crate::horizon::Kind,
     /// Page points, millimetres, Y down.
     pub points: Vec<DVec2>,
 }

@@ -185,6 +185,19 @@ pub struct PieceBuf {
     pub points: Vec<DVec2>,
     /// Index in `points` where each piece starts; a piece ends where the next starts.
     pub starts: Vec<usize>,
+    /// What each piece is.
+    pub kinds: Vec<Kind>,
+}
+
+/// What a piece of a line is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Kind {
+    /// Seen, above the silhouette or in a gap of it (or nothing was there yet).
+    Visible,
+    /// Seen below the whole silhouette: the underside of the surface.
+    Underside,
+    /// Hidden: inside the silhouette by more than the tolerance somewhere.
+    Hidden,
 }
 
 impl PieceBuf {
@@ -192,6 +205,7 @@ impl PieceBuf {
     pub fn clear(&mut self) {
         self.points.clear();
         self.starts.clear();
+        self.kinds.clear();
     }
 
     /// The pieces, each at least two points.
@@ -216,6 +230,7 @@ impl PieceBuf {
         let base = self.starts[first];
         let lens: Vec<usize> = self.pieces().skip(first).map(|p| p.len()).collect();
         self.points[base..].reverse();
+        self.kinds[first..].reverse();
         self.starts.truncate(first);
         let mut at = base;
         for len in lens.into_iter().rev() {
@@ -234,6 +249,8 @@ struct Pieces<'a> {
     /// The last point of the current piece lies inside a straight segment of the line (a
     /// silhouette breakpoint), so a stretch that continues from it can replace it.
     last_inner: bool,
+    /// The kind of the current piece.
+    kind: Kind,
 }
 
 impl<'a> Pieces<'a> {
@@ -243,17 +260,19 @@ impl<'a> Pieces<'a> {
             cur: None,
             significant: false,
             last_inner: false,
+            kind: Kind::Visible,
         }
     }
 
     /// Adds the visible stretch from `a` to `b`; it continues the current piece if that
     /// ends exactly at `a`. `b_inner`: `b` is no vertex of the line, only a point on one of
     /// its segments, that a continuation may drop.
-    fn add(&mut self, a: DVec2, b: DVec2, significant: bool, b_inner: bool) {
+    fn add(&mut self, a: DVec2, b: DVec2, significant: bool, b_inner: bool, kind: Kind) {
         if a == b {
             return;
         }
         if self.cur.is_some()
+            && self.kind == kind
             && self
                 .buf
                 .points
@@ -266,6 +285,7 @@ impl<'a> Pieces<'a> {
         } else {
             self.close();
             self.cur = Some(self.buf.points.len());
+            self.kind = kind;
             self.buf.points.push(a);
         }
         self.buf.points.push(b);
@@ -277,6 +297,7 @@ impl<'a> Pieces<'a> {
         if let Some(start) = self.cur.take() {
             if self.buf.points.len() - start >= 2 && self.significant {
                 self.buf.starts.push(start);
+                self.buf.kinds.push(self.kind);
             } else {
                 self.buf.points.truncate(start);
             }
@@ -406,15 +427,22 @@ impl Horizon {
     pub fn process(&mut self, line: &[DVec2], anchor: Option<&Anchor>) -> Vec<Vec<DVec2>> {
         let mut buf = PieceBuf::default();
         let anchors: Vec<&Anchor> = anchor.into_iter().collect();
-        self.process_into(line, &anchors, &mut buf);
+        self.process_into(line, &anchors, &mut buf, None);
         buf.pieces().map(|p| p.to_vec()).collect()
     }
 
     /// [`Horizon::process`] with a list of anchors, appending the pieces to `out`. At each
     /// page X the strip reaches from the line to the first anchor defined there (so a
     /// piece can be joined to its neighbour piece, and to the line in front of both where
-    /// the neighbour does not reach).
-    pub fn process_into(&mut self, line: &[DVec2], anchors: &[&Anchor], out: &mut PieceBuf) {
+    /// the neighbour does not reach). Hidden pieces go to `hidden` if it is given
+    /// (and are not computed otherwise).
+    pub fn process_into(
+        &mut self,
+        line: &[DVec2],
+        anchors: &[&Anchor],
+        out: &mut PieceBuf,
+        mut hidden: Option<&mut PieceBuf>,
+    ) {
         let anchors: Vec<(&[DVec2], u64)> = anchors.iter().map(|a| (&a.pts[..], a.id)).collect();
         let mut pts = std::mem::take(&mut self.scratch.line);
         let mut rev = std::mem::take(&mut self.scratch.rev);
@@ -438,26 +466,35 @@ impl Horizon {
                     e += 1;
                 }
                 let before = out.starts.len();
+                let hidden_before = hidden.as_ref().map_or(0, |h| h.starts.len());
                 let run = &pts[r..=e];
                 match dir {
-                    std::cmp::Ordering::Greater => self.merge_monotone(run, &anchors, out),
+                    std::cmp::Ordering::Greater => {
+                        self.merge_monotone(run, &anchors, out, hidden.as_deref_mut())
+                    }
                     std::cmp::Ordering::Less => {
                         rev.clear();
                         rev.extend(run.iter().rev());
-                        self.merge_monotone(&rev, &anchors, out);
+                        self.merge_monotone(&rev, &anchors, out, hidden.as_deref_mut());
                         out.reverse_from(before);
+                        if let Some(h) = hidden.as_deref_mut() {
+                            h.reverse_from(hidden_before);
+                        }
                     }
                     std::cmp::Ordering::Equal => {
                         let q = anchors.iter().find_map(|a| anchor_value(a.0, run[0].x));
-                        self.merge_vertical(run, q, out)
+                        self.merge_vertical(run, q, out, hidden.as_deref_mut())
                     }
                 }
                 // Runs of one part share their end points: join pieces that meet there.
                 if before > first_of_call && before < out.starts.len() {
                     let s0 = out.starts[before];
-                    if out.points[s0 - 1] == out.points[s0] {
+                    if out.points[s0 - 1] == out.points[s0]
+                        && out.kinds[before - 1] == out.kinds[before]
+                    {
                         out.points.remove(s0);
                         out.starts.remove(before);
+                        out.kinds.remove(before);
                         for st in &mut out.starts[before..] {
                             *st -= 1;
                         }
@@ -490,13 +527,20 @@ impl Horizon {
     }
 
     /// Merges a run whose X strictly increases.
-    fn merge_monotone(&mut self, line: &[DVec2], anchors: &[(&[DVec2], u64)], out: &mut PieceBuf) {
+    fn merge_monotone(
+        &mut self,
+        line: &[DVec2],
+        anchors: &[(&[DVec2], u64)],
+        out: &mut PieceBuf,
+        hidden_out: Option<&mut PieceBuf>,
+    ) {
         let line_id = fresh_ids(line.len());
         let a = line[0].x;
         let b = line[line.len() - 1].x;
         self.seek(a);
         let tol = self.tolerance;
         let mut pieces = Pieces::new(out);
+        let mut hidden_pieces = hidden_out.map(Pieces::new);
         let mut emit = Emitter::default();
         let mut sc = std::mem::take(&mut self.scratch);
 
@@ -634,6 +678,7 @@ impl Horizon {
                     |a: f64, b: f64| r.lo(u) < a && a < r.hi(u) && r.lo(v) < b && b < r.hi(v);
                 if inside(pu, pv)
                     && (!anchor_here || inside(seg_at(anchor, k, u), seg_at(anchor, k, v)))
+                    && hidden_pieces.is_none()
                 {
                     emit.push(u, v, &[old_band(0)], &inputs, &mut self.left);
                     u = v;
@@ -645,7 +690,7 @@ impl Horizon {
                 (u, v, pu, pv, v_is_vertex),
                 group,
                 tol,
-                &mut pieces,
+                (&mut pieces, hidden_pieces.as_mut()),
                 hidden,
                 grown,
             );
@@ -740,7 +785,13 @@ impl Horizon {
     }
 
     /// Merges a vertical run at page X `points[0].x`, its points front to back.
-    fn merge_vertical(&mut self, points: &[DVec2], anchor: Option<f64>, out: &mut PieceBuf) {
+    fn merge_vertical(
+        &mut self,
+        points: &[DVec2],
+        anchor: Option<f64>,
+        out: &mut PieceBuf,
+        hidden_out: Option<&mut PieceBuf>,
+    ) {
         let c = points[0].x;
         self.seek(c);
         // Split a slab that holds c inside it, so the zero-width slab can go between.
@@ -803,6 +854,8 @@ impl Horizon {
         let tol = self.tolerance;
         let expanded: Vec<(f64, f64)> = cover.iter().map(|&(l, h)| (l - tol, h + tol)).collect();
         let mut pieces = Pieces::new(out);
+        let mut hidden_pieces = hidden_out.map(Pieces::new);
+        let lowest = cover.iter().map(|c| c.1).fold(f64::NEG_INFINITY, f64::max);
         let (mut hlo, mut hhi) = (points[0].y, points[0].y);
         for w in points.windows(2) {
             let (y0, y1) = (w[0].y, w[1].y);
@@ -812,10 +865,28 @@ impl Horizon {
             } else {
                 (y0.min(hlo), y1)
             };
+            let mut seen: Vec<(f64, f64)> = Vec::new();
             if (y1 > y0 && s1 > s0) || (y1 < y0 && s1 < s0) {
                 for (a, b) in outside_1d(s0, s1, &cover) {
                     let significant = !outside_1d(a, b, &expanded).is_empty();
-                    pieces.add(DVec2::new(c, a), DVec2::new(c, b), significant, false);
+                    let kind = if a.min(b) >= lowest && !cover.is_empty() {
+                        Kind::Underside
+                    } else {
+                        Kind::Visible
+                    };
+                    pieces.add(DVec2::new(c, a), DVec2::new(c, b), significant, false, kind);
+                    seen.push(if a < b { (a, b) } else { (b, a) });
+                }
+            }
+            if let Some(hp) = hidden_pieces.as_mut() {
+                for (a, b) in outside_1d(y0, y1, &seen) {
+                    hp.add(
+                        DVec2::new(c, a),
+                        DVec2::new(c, b),
+                        true,
+                        false,
+                        Kind::Hidden,
+                    );
                 }
             }
             hlo = hlo.min(y1);
@@ -850,13 +921,13 @@ fn visible_in(
     (u, v, pu, pv, v_is_vertex): (f64, f64, f64, f64, bool),
     group: &[Rec],
     tol: f64,
-    pieces: &mut Pieces,
+    (pieces, hidden_pieces): (&mut Pieces, Option<&mut Pieces>),
     hidden: &mut Vec<(f64, f64)>,
     grown: &mut Vec<(f64, f64)>,
 ) {
     let at = |x: f64| DVec2::new(x, lerp(u, v, pu, pv, x));
     if group.is_empty() {
-        pieces.add(at(u), at(v), true, !v_is_vertex);
+        pieces.add(at(u), at(v), true, !v_is_vertex, Kind::Visible);
         return;
     }
     // Exactly hidden: inside some band, bounds included.
@@ -880,11 +951,44 @@ fn visible_in(
     let mut s = u;
     for &(hs, he) in hidden.iter().chain(std::iter::once(&(v, v))) {
         if hs > s {
-            // A visible stretch [s, hs]: significant if it leaves the grown bands.
+            // A visible stretch [s, hs]: significant if it leaves the grown bands; the
+            // underside if it is below every band (page Y grows downward).
             let significant = !covers(grown, s, hs);
-            pieces.add(at(s), at(hs), significant, hs == v && !v_is_vertex);
+            let m = 0.5 * (s + hs);
+            let pm = lerp(u, v, pu, pv, m);
+            let kind = if group.iter().all(|r| pm > r.hi(m)) {
+                Kind::Underside
+            } else {
+                Kind::Visible
+            };
+            pieces.add(at(s), at(hs), significant, hs == v && !v_is_vertex, kind);
         }
         s = s.max(he);
+    }
+    if let Some(hp) = hidden_pieces {
+        // Hidden stretches, drawn only if somewhere deeper inside than the tolerance, so a
+        // line lying on the silhouette is not drawn again as hidden.
+        for &(hs, he) in hidden.iter() {
+            if he > hs {
+                let deep = group.iter().any(|r| {
+                    let w = r.x1 - r.x0;
+                    let eh = tol * secant((r.hi1 - r.hi0) / w);
+                    let el = tol * secant((r.lo1 - r.lo0) / w);
+                    let (lu, lv, hu, hv) = (r.lo(hs), r.lo(he), r.hi(hs), r.hi(he));
+                    let (ps, pe) = (lerp(u, v, pu, pv, hs), lerp(u, v, pu, pv, he));
+                    inside(
+                        hs,
+                        he,
+                        ps - (hu - eh),
+                        pe - (hv - eh),
+                        (lu + el) - ps,
+                        (lv + el) - pe,
+                    )
+                    .is_some()
+                });
+                hp.add(at(hs), at(he), deep, he == v && !v_is_vertex, Kind::Hidden);
+            }
+        }
     }
 }
 
@@ -1435,17 +1539,62 @@ mod tests {
     }
 
     #[test]
+    fn hidden_runs_on_request_but_not_for_ties() {
+        let mut h = band_0_2();
+        let (mut vis, mut hid) = (PieceBuf::default(), PieceBuf::default());
+        h.clone().process_into(
+            &pl(&[(-2.0, 1.0), (10.0, 1.0)]),
+            &[],
+            &mut vis,
+            Some(&mut hid),
+        );
+        assert_eq!(
+            vis.pieces().collect::<Vec<_>>(),
+            vec![&pl(&[(-2.0, 1.0), (0.0, 1.0)])[..]]
+        );
+        assert_eq!(
+            hid.pieces().collect::<Vec<_>>(),
+            vec![&pl(&[(0.0, 1.0), (10.0, 1.0)])[..]]
+        );
+        assert_eq!(hid.kinds, vec![Kind::Hidden]);
+        // On the silhouette: neither drawn again nor drawn as hidden.
+        let (mut vis, mut hid) = (PieceBuf::default(), PieceBuf::default());
+        h.process_into(
+            &pl(&[(0.0, 2.0), (10.0, 2.0)]),
+            &[],
+            &mut vis,
+            Some(&mut hid),
+        );
+        assert!(
+            vis.points.is_empty() && hid.points.is_empty(),
+            "{vis:?} {hid:?}"
+        );
+    }
+
+    #[test]
     fn lines_that_turn_are_split_into_runs_and_joined_again() {
-        // Right, up (vertical), then left: one continuous visible path.
+        // Right, up the page (vertical, towards smaller Y), then left, staying above what
+        // it drew first: one continuous visible path.
         let mut h = Horizon::new(0.01);
         assert_pieces!(
             run(
                 &mut h,
-                &[(0.0, 0.0), (1.0, 1.0), (1.0, 2.0), (0.5, 3.0), (0.5, 3.0)],
+                &[(0.0, 0.0), (1.0, 1.0), (1.0, 0.5), (0.5, -1.0), (0.5, -1.0)],
                 None
             ),
-            vec![vec![(0.0, 0.0), (1.0, 1.0), (1.0, 2.0), (0.5, 3.0)]]
+            vec![vec![(0.0, 0.0), (1.0, 1.0), (1.0, 0.5), (0.5, -1.0)]]
         );
+        // Going down the page instead, below what it drew, is the underside: a run of
+        // another kind.
+        let mut h = Horizon::new(0.01);
+        let mut buf = PieceBuf::default();
+        h.process_into(
+            &pl(&[(0.0, 0.0), (1.0, 1.0), (1.0, 2.0)]),
+            &[],
+            &mut buf,
+            None,
+        );
+        assert_eq!(buf.kinds, vec![Kind::Visible, Kind::Underside]);
         // Breaks at non-finite points split a line into separate pieces.
         let mut h = Horizon::new(0.01);
         assert_pieces!(

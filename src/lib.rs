@@ -16,7 +16,9 @@ pub mod expr;
 pub mod grid;
 pub mod horizon;
 pub mod output;
+pub mod report;
 pub mod scene;
+pub mod strokes;
 pub mod view;
 
 pub use drawing::{Drawing, Family, Page, Path};

@@ -61,10 +61,48 @@ fn run(args: &cli::Cli) -> Result<()> {
         }
     };
     scene.view = View::new(args.view.0, args.view.1)?;
-    scene.page = args.page;
+    scene.page = if args.landscape {
+        horizon::Page {
+            width: args.page.height,
+            height: args.page.width,
+        }
+    } else {
+        args.page
+    };
     scene.margin = args.margin;
     scene.pen_width = args.pen_width;
     scene.height = args.height;
+    scene.want_hidden = args.hidden != cli::HiddenArg::Omit;
+    if let Some(r) = args.resolution {
+        if !(r.is_finite() && r > 0.0) {
+            anyhow::bail!("--resolution: must be a positive number of mm");
+        }
+    }
+    if let Some(v) = args.speed {
+        if !(v.is_finite() && v > 0.0) {
+            anyhow::bail!("--speed: must be a positive number of cm/s");
+        }
+    }
+    let opts = output::Options {
+        style: horizon::strokes::Style {
+            hidden: match args.hidden {
+                cli::HiddenArg::Omit => horizon::strokes::Hidden::Omit,
+                cli::HiddenArg::Dashed => horizon::strokes::Hidden::Dashed,
+                cli::HiddenArg::Dotted => horizon::strokes::Hidden::Dotted,
+                cli::HiddenArg::Pen => horizon::strokes::Hidden::Pen,
+            },
+            underside: match args.underside {
+                cli::UndersideArg::Same => horizon::strokes::Underside::Same,
+                cli::UndersideArg::Pen => horizon::strokes::Underside::Pen,
+                cli::UndersideArg::Omit => horizon::strokes::Underside::Omit,
+            },
+            dash: args.dash,
+            ..Default::default()
+        },
+        resolution: args.resolution,
+        device: args.device,
+        speed: args.speed,
+    };
 
     let t1 = Instant::now();
     let (drawing, stats) = plot_with_stats(&scene)?;
@@ -92,21 +130,32 @@ fn run(args: &cli::Cli) -> Result<()> {
         .map(Into::into)
         .unwrap_or_else(|| cli::format_for(out));
     let t2 = Instant::now();
+    // JSON writes the runs themselves: no strokes to plan.
+    let plan = if format == Format::Json {
+        horizon::strokes::Plan::default()
+    } else {
+        output::plan(&drawing, format, &opts)
+    };
+    if format == Format::Hpgl {
+        horizon::output::hpgl::check(&drawing, &plan, &opts.device)?;
+    }
     match out {
         None => {
             let stdout = std::io::stdout();
             let mut w = std::io::BufWriter::new(stdout.lock());
-            output::write(&drawing, format, &mut w).context("cannot write to standard output")?;
+            output::write(&drawing, &plan, format, &opts, &mut w)
+                .context("cannot write to standard output")?;
             w.flush().context("cannot write to standard output")?;
         }
-        Some(path) => write_atomically(path, |w| output::write(&drawing, format, w))?,
+        Some(path) => write_atomically(path, |w| output::write(&drawing, &plan, format, &opts, w))?,
     }
     let t_write = t2.elapsed();
     if args.stats {
         eprintln!(
             "time: parse {:.3} ms, sample {:.3} ms, hidden-line removal {:.3} ms, write {:.3} ms (plot {:.3} ms)\n\
              evaluations {}, occluders per interval {}x{}, lines {}\n\
-             segments in {}, drawn {}, paths {}, drawn length {:.1} mm, silhouette peak {} bands",
+             segments in {}, drawn {}, paths {}, drawn length {:.1} mm, silhouette peak {} bands\n\
+             strokes {}, inked {:.1} mm, pen-up travel {:.1} mm, pen lifts {}",
             t_parse.as_secs_f64() * 1e3,
             stats.sample_seconds * 1e3,
             stats.hidden_seconds * 1e3,
@@ -121,6 +170,10 @@ fn run(args: &cli::Cli) -> Result<()> {
             drawing.paths.len(),
             stats.drawn_length,
             stats.peak_breakpoints,
+            plan.strokes.len(),
+            plan.inked,
+            plan.travel,
+            plan.lifts,
         );
     }
     Ok(())

@@ -89,6 +89,8 @@ pub struct Scene {
     /// Height of the normalised box relative to its half-width of 1: the y extent of the
     /// samples is drawn from −height to +height.
     pub height: f64,
+    /// Whether hidden runs are wanted too (they are not computed otherwise).
+    pub want_hidden: bool,
 }
 
 /// A4 portrait, millimetres.
@@ -128,6 +130,7 @@ impl Scene {
             pen_width: 0.3,
             tolerance: DEFAULT_TOLERANCE_MM,
             height: 0.5,
+            want_hidden: false,
         }
     }
 
@@ -626,6 +629,11 @@ pub struct Stats {
 /// Runs of one curve that meet end to end (the pieces of a z-line across strips) become
 /// one path; paths shorter than `tolerance` are dropped.
 pub fn remove_hidden(items: &[Item], tolerance: f64) -> (Vec<Path>, Stats) {
+    remove_hidden_with(items, tolerance, false)
+}
+
+/// [`remove_hidden`], with the hidden runs of drawn lines too if `want_hidden`.
+pub fn remove_hidden_with(items: &[Item], tolerance: f64, want_hidden: bool) -> (Vec<Path>, Stats) {
     let mut engine = Horizon::new(tolerance);
     let mut anchors: Vec<Option<Option<Anchor>>> = vec![None; items.len()];
     let mut paths: Vec<Path> = Vec::new();
@@ -637,9 +645,11 @@ pub fn remove_hidden(items: &[Item], tolerance: f64) -> (Vec<Path>, Stats) {
         .map(|i| i.line + 1)
         .max()
         .unwrap_or(0);
-    let mut last: [Vec<usize>; 2] = [vec![usize::MAX; lines], vec![usize::MAX; lines]];
+    // Per kind (visible, underside, hidden), family and grid index.
+    let mut last: Vec<Vec<usize>> = vec![vec![usize::MAX; lines]; 6];
     let mut stats = Stats::default();
     let mut buf = PieceBuf::default();
+    let mut hidden_buf = PieceBuf::default();
     for item in items {
         stats.segments_in += item.points.len().saturating_sub(1);
         for &a in &item.anchors {
@@ -653,12 +663,21 @@ pub fn remove_hidden(items: &[Item], tolerance: f64) -> (Vec<Path>, Stats) {
             .filter_map(|&a| anchors[a].as_ref().and_then(|x| x.as_ref()))
             .collect();
         buf.clear();
-        engine.process_into(&item.points, &list, &mut buf);
+        hidden_buf.clear();
+        let want = want_hidden && item.draw;
+        engine.process_into(
+            &item.points,
+            &list,
+            &mut buf,
+            want.then_some(&mut hidden_buf),
+        );
         if !item.draw {
             continue;
         }
-        let slot = &mut last[item.family as usize][item.line];
-        for piece in buf.pieces() {
+        let visible = buf.pieces().zip(buf.kinds.iter().copied());
+        let hidden = hidden_buf.pieces().zip(hidden_buf.kinds.iter().copied());
+        for (piece, kind) in visible.chain(hidden) {
+            let slot = &mut last[kind as usize * 2 + item.family as usize][item.line];
             if let Some(path) = paths.get_mut(*slot) {
                 if path
                     .points
@@ -673,6 +692,7 @@ pub fn remove_hidden(items: &[Item], tolerance: f64) -> (Vec<Path>, Stats) {
             paths.push(Path {
                 family: item.family,
                 at: item.at,
+                kind,
                 points: piece.to_vec(),
             });
         }
@@ -699,7 +719,8 @@ pub fn plot_with_stats(scene: &Scene) -> Result<(Drawing, Stats)> {
     let t0 = std::time::Instant::now();
     let prepared = prepare(scene)?;
     let t1 = std::time::Instant::now();
-    let (paths, mut stats) = remove_hidden(&prepared.items, scene.tolerance);
+    let (paths, mut stats) =
+        remove_hidden_with(&prepared.items, scene.tolerance, scene.want_hidden);
     stats.sample_seconds = (t1 - t0).as_secs_f64();
     stats.hidden_seconds = t1.elapsed().as_secs_f64();
     stats.evaluations = prepared.evaluations;

@@ -44,6 +44,13 @@ pub fn write(drawing: &Drawing, w: &mut impl Write) -> io::Result<()> {
         out.extend_from_slice(path.family.name().as_bytes());
         out.extend_from_slice(b"\", \"at\": ");
         fmt::write_shortest(&mut out, path.at)?;
+        // Visible runs carry no kind, so the default output has exactly the documented
+        // fields; the underside and hidden runs (when asked for) say what they are.
+        match path.kind {
+            crate::horizon::Kind::Visible => {}
+            crate::horizon::Kind::Underside => out.extend_from_slice(b", \"kind\": \"underside\""),
+            crate::horizon::Kind::Hidden => out.extend_from_slice(b", \"kind\": \"hidden\""),
+        }
         out.extend_from_slice(b", \"points\": [");
         for (j, p) in path.points.iter().enumerate() {
             if j > 0 {
@@ -101,6 +108,7 @@ pub(crate) mod tests {
             .map(|i| Path {
                 family: if i % 2 == 0 { Family::X } else { Family::Z },
                 at: -3.0 + 6.0 * (i / 2) as f64 / 499.0,
+                kind: crate::horizon::Kind::Visible,
                 points: (0..200)
                     .map(|_| DVec2::new(next() * 420.0, next() * 297.0))
                     .collect(),
@@ -143,11 +151,13 @@ pub(crate) mod tests {
                 Path {
                     family: Family::X,
                     at: 0.25,
+                    kind: crate::horizon::Kind::Visible,
                     points: vec![DVec2::new(10.0, 20.0), DVec2::new(11.1234565, 0.0000004)],
                 },
                 Path {
                     family: Family::Z,
                     at: -1e-9,
+                    kind: crate::horizon::Kind::Visible,
                     points: vec![DVec2::new(0.0, 297.0), DVec2::new(210.0, 1.0 / 3.0)],
                 },
             ],

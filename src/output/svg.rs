@@ -1,11 +1,13 @@
-//! The drawing as SVG: a millimetre page, one `<path>` per visible run.
+//! The drawing as SVG: a millimetre page, one layer per pen, one `<path>` per stroke.
 //!
 //! The document structure comes from the `svg` crate, but every `d` string is built here
 //! from the `f64` page coordinates through [`fmt`]: the crate's path data is `f32`,
 //! which would lose precision on large pages and print numbers in its own way.
 //!
-//! The shared stroke style sits once on an enclosing `<g>` instead of on every path, and
-//! the path data uses the compact form `M10,20L11,21 12,22`, to keep files small.
+//! Each pen is a group `<g inkscape:groupmode="layer" inkscape:label="N">`, the form
+//! vpype and the AxiDraw tools read as layer N. The stroke style sits once on each layer
+//! instead of on every path, and the path data uses the compact form
+//! `M10,20L11,21 12,22`; nothing else is written.
 
 use std::io::{self, Write};
 
@@ -13,35 +15,52 @@ use svg::node::element::{Group, Path};
 use svg::Document;
 
 use super::fmt::{self, SVG_DECIMALS};
+use crate::strokes::Plan;
 use crate::Drawing;
 
-/// Writes `drawing` as a standalone SVG document to `w`.
+/// Preview colours by pen: the plotter uses whatever pen is loaded.
+const COLOURS: [&str; 4] = ["black", "#1f5fbf", "#9a9a9a", "#bf3f1f"];
+
+/// Writes `drawing`'s paths as they are, one layer.
 pub fn write(drawing: &Drawing, w: &mut impl Write) -> io::Result<()> {
+    write_plan(drawing, &Plan::verbatim(&drawing.paths), w)
+}
+
+/// Writes the strokes of `plan` as a standalone SVG document to `w`.
+pub fn write_plan(drawing: &Drawing, plan: &Plan, w: &mut impl Write) -> io::Result<()> {
     let width = fmt::fixed(drawing.page.width, SVG_DECIMALS);
     let height = fmt::fixed(drawing.page.height, SVG_DECIMALS);
-
-    let mut group = Group::new()
-        .set("fill", "none")
-        .set("stroke", "black")
-        .set("stroke-width", fmt::fixed(drawing.pen_width, SVG_DECIMALS))
-        .set("stroke-linecap", "round")
-        .set("stroke-linejoin", "round");
-    for path in &drawing.paths {
-        // A lone moveto draws nothing, so a run with fewer than two points would only
-        // add bytes.
-        if path.points.len() < 2 {
-            continue;
-        }
-        group = group.add(Path::new().set("d", path_data(&path.points)));
-    }
-
-    let document = Document::new()
+    let mut document = Document::new()
         .set("xmlns", "http://www.w3.org/2000/svg")
+        .set(
+            "xmlns:inkscape",
+            "http://www.inkscape.org/namespaces/inkscape",
+        )
         .set("width", format!("{width}mm"))
         .set("height", format!("{height}mm"))
-        .set("viewBox", format!("0 0 {width} {height}"))
-        .add(group);
-
+        .set("viewBox", format!("0 0 {width} {height}"));
+    let pens = plan.pens();
+    let pens = if pens.is_empty() { vec![1] } else { pens };
+    for pen in pens {
+        let mut group = Group::new()
+            .set("inkscape:groupmode", "layer")
+            .set("inkscape:label", pen.to_string())
+            .set("id", format!("layer{pen}"))
+            .set("fill", "none")
+            .set("stroke", COLOURS[(pen as usize - 1) % COLOURS.len()])
+            .set("stroke-width", fmt::fixed(drawing.pen_width, SVG_DECIMALS))
+            .set("stroke-linecap", "round")
+            .set("stroke-linejoin", "round");
+        for stroke in plan.strokes.iter().filter(|s| s.pen == pen) {
+            // A lone moveto draws nothing, so a run with fewer than two points would only
+            // add bytes.
+            if stroke.points.len() < 2 {
+                continue;
+            }
+            group = group.add(Path::new().set("d", path_data(&stroke.points)));
+        }
+        document = document.add(group);
+    }
     w.write_all(document.to_string().as_bytes())?;
     w.write_all(b"\n")?;
     w.flush()
@@ -92,6 +111,7 @@ mod tests {
                 .map(|(i, pts)| crate::Path {
                     family: if i % 2 == 0 { Family::X } else { Family::Z },
                     at: i as f64 * 0.25,
+                    kind: crate::horizon::Kind::Visible,
                     points: pts.into_iter().map(|(x, y)| DVec2::new(x, y)).collect(),
                 })
                 .collect(),

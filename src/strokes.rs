@@ -1,0 +1,625 @@
+//! Strokes: what a plotter inks, in the order that is quickest to ink.
+//!
+//! From the visible (and, on request, hidden) runs of the drawing this stage makes the
+//! pen strokes: hidden runs become real dashes or dots (plotters ignore
+//! `stroke-dasharray`), runs that meet end to end become one stroke, points that move
+//! the drawing by less than the output resolution are dropped (the ends of every run —
+//! the exact visibility boundaries — are kept), strokes shorter than the resolution and
+//! repeated strokes are left out, and the strokes of each pen are ordered and turned to
+//! cut pen-up travel: greedy nearest end, then a bounded 2-opt pass. Everything is
+//! deterministic: the same drawing gives the same plan.
+
+use std::collections::HashMap;
+
+use glam::DVec2;
+
+use crate::drawing::{Family, Path};
+use crate::horizon::Kind;
+
+/// Default output resolution of SVG, millimetres: points that move the drawing by less are
+/// dropped.
+pub const SVG_RESOLUTION_MM: f64 = 0.01;
+
+/// Default dash pattern for `--hidden dashed`: millimetres on, millimetres off.
+pub const DEFAULT_DASH: (f64, f64) = (1.0, 1.0);
+
+/// Pattern for `--hidden dotted`: short pen-down dots, millimetres on and off.
+pub const DOT: (f64, f64) = (0.1, 0.7);
+
+/// How many neighbours in the order the 2-opt pass tries for each stroke; it makes a
+/// fixed number of passes, so its cost is bounded and its result deterministic.
+pub const TWO_OPT_WINDOW: usize = 24;
+
+/// Passes of the 2-opt improvement.
+pub const TWO_OPT_PASSES: usize = 4;
+
+/// What becomes of hidden parts of lines.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Hidden {
+    /// Left out.
+    Omit,
+    /// Dashed, on a pen of their own.
+    Dashed,
+    /// Dotted, on a pen of their own.
+    Dotted,
+    /// Whole, on a pen of their own.
+    Pen,
+}
+
+/// What becomes of parts seen below the silhouette (the underside of the surface).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Underside {
+    /// Drawn with the visible lines.
+    Same,
+    /// On a pen of their own.
+    Pen,
+    /// Left out.
+    Omit,
+}
+
+/// How the drawing is turned into strokes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Style {
+    /// Hidden parts.
+    pub hidden: Hidden,
+    /// The underside.
+    pub underside: Underside,
+    /// Dash pattern (on, off), millimetres, for [`Hidden::Dashed`].
+    pub dash: (f64, f64),
+    /// Output resolution, millimetres.
+    pub resolution: f64,
+}
+
+impl Default for Style {
+    fn default() -> Self {
+        Style {
+            hidden: Hidden::Omit,
+            underside: Underside::Same,
+            dash: DEFAULT_DASH,
+            resolution: SVG_RESOLUTION_MM,
+        }
+    }
+}
+
+/// One pen-down stroke.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Stroke {
+    /// The pen (layer) number, from 1.
+    pub pen: u32,
+    /// Page points, millimetres.
+    pub points: Vec<DVec2>,
+}
+
+/// The strokes in plotting order, pen by pen, with what plotting them costs.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Plan {
+    /// The strokes, grouped by pen in increasing pen number.
+    pub strokes: Vec<Stroke>,
+    /// Length inked, millimetres.
+    pub inked: f64,
+    /// Pen-up travel from `start` through all strokes, millimetres.
+    pub travel: f64,
+    /// Pen lifts (one per stroke).
+    pub lifts: usize,
+}
+
+impl Plan {
+    /// The runs as they are, each a stroke of pen 1, unordered and unsimplified.
+    pub fn verbatim(paths: &[Path]) -> Plan {
+        let strokes: Vec<Stroke> = paths
+            .iter()
+            .filter(|p| p.points.len() >= 2)
+            .map(|p| Stroke {
+                pen: 1,
+                points: p.points.clone(),
+            })
+            .collect();
+        Plan {
+            inked: strokes.iter().map(|s| length(&s.points)).sum(),
+            lifts: strokes.len(),
+            travel: 0.0,
+            strokes,
+        }
+    }
+
+    /// The pens used, in order.
+    pub fn pens(&self) -> Vec<u32> {
+        let mut pens: Vec<u32> = self.strokes.iter().map(|s| s.pen).collect();
+        pens.dedup();
+        pens
+    }
+}
+
+/// The pen numbers of the three kinds of run under `style` (`None`: left out).
+pub fn pens(style: &Style) -> [Option<u32>; 3] {
+    let visible = Some(1);
+    let mut next = 2;
+    let underside = match style.underside {
+        Underside::Same => Some(1),
+        Underside::Omit => None,
+        Underside::Pen => {
+            next += 1;
+            Some(2)
+        }
+    };
+    let hidden = match style.hidden {
+        Hidden::Omit => None,
+        _ => Some(next),
+    };
+    [visible, underside, hidden]
+}
+
+/// Makes the plan for `paths` (the drawing's runs) under `style`, starting with the pen
+/// at `start`.
+pub fn plan(paths: &[Path], style: &Style, start: DVec2) -> Plan {
+    let [pv, pu, ph] = pens(style);
+    let res = style.resolution;
+    let mut runs: Vec<Stroke> = Vec::new();
+    // Dash phase carried along each curve across its hidden pieces.
+    let mut phase: HashMap<(Family, u64), f64> = HashMap::new();
+    for p in paths {
+        let pen = match p.kind {
+            Kind::Visible => pv,
+            Kind::Underside => pu,
+            Kind::Hidden => ph,
+        };
+        let Some(pen) = pen else { continue };
+        let pattern = match (p.kind, style.hidden) {
+            (Kind::Hidden, Hidden::Dashed) => Some(style.dash),
+            (Kind::Hidden, Hidden::Dotted) => Some(DOT),
+            _ => None,
+        };
+        match pattern {
+            Some(pat) => {
+                let ph = phase.entry((p.family, p.at.to_bits())).or_insert(0.0);
+                for d in dashes(&p.points, pat, ph) {
+                    runs.push(Stroke { pen, points: d });
+                }
+            }
+            None => runs.push(Stroke {
+                pen,
+                points: p.points.clone(),
+            }),
+        }
+    }
+    let mut out = Plan::default();
+    let mut at = start;
+    let mut pen_list: Vec<u32> = runs.iter().map(|r| r.pen).collect();
+    pen_list.sort_unstable();
+    pen_list.dedup();
+    for pen in pen_list {
+        let of_pen: Vec<Vec<DVec2>> = runs
+            .iter()
+            .filter(|r| r.pen == pen)
+            .map(|r| r.points.clone())
+            .collect();
+        // Repeats go first, so that a run and its double are not joined into one stroke
+        // that goes there and back.
+        let mut of_pen = of_pen;
+        dedupe(&mut of_pen, res);
+        let mut strokes = join(of_pen);
+        for s in &mut strokes {
+            *s = simplify(s, res);
+        }
+        strokes.retain(|s| length(s) >= res);
+        let ordered = order(strokes, at);
+        for s in ordered {
+            out.travel += at.distance(s[0]);
+            out.inked += length(&s);
+            at = s[s.len() - 1];
+            out.strokes.push(Stroke { pen, points: s });
+        }
+    }
+    out.lifts = out.strokes.len();
+    out
+}
+
+/// Length of a polyline.
+pub fn length(points: &[DVec2]) -> f64 {
+    points.windows(2).map(|w| w[0].distance(w[1])).sum()
+}
+
+/// Cuts a polyline into pen-down dashes of pattern (on, off), starting `phase` mm into
+/// the pattern and leaving `phase` where the line ends, so the pattern continues on the
+/// next piece of the same curve.
+pub fn dashes(points: &[DVec2], (on, off): (f64, f64), phase: &mut f64) -> Vec<Vec<DVec2>> {
+    let period = on + off;
+    let mut out = Vec::new();
+    if period.is_nan() || period <= 0.0 || points.len() < 2 {
+        return out;
+    }
+    let mut cur: Vec<DVec2> = Vec::new();
+    let mut t = phase.rem_euclid(period); // position within the pattern
+    if t < on {
+        cur.push(points[0]);
+    }
+    for w in points.windows(2) {
+        let (a, b) = (w[0], w[1]);
+        let len = a.distance(b);
+        let mut s = 0.0; // distance along this segment
+        while s < len {
+            let (in_on, edge) = if t < on { (true, on) } else { (false, period) };
+            let step = (edge - t).min(len - s);
+            s += step;
+            t += step;
+            let p = a.lerp(b, (s / len).min(1.0));
+            if in_on {
+                cur.push(p);
+            }
+            if t >= edge - 1e-12 {
+                if in_on {
+                    if cur.len() >= 2 {
+                        out.push(std::mem::take(&mut cur));
+                    } else {
+                        cur.clear();
+                    }
+                } else {
+                    cur.clear();
+                    cur.push(p);
+                }
+                if t >= period - 1e-12 {
+                    t = 0.0;
+                }
+            }
+        }
+    }
+    if cur.len() >= 2 {
+        out.push(cur);
+    }
+    *phase = t;
+    out
+}
+
+/// Joins polylines that meet end to end (within 1 nm) into longer ones.
+fn join(lines: Vec<Vec<DVec2>>) -> Vec<Vec<DVec2>> {
+    const Q: f64 = 1e6; // 1 nm cells
+    let key = |p: DVec2| ((p.x * Q).round() as i64, (p.y * Q).round() as i64);
+    let mut ends: HashMap<(i64, i64), Vec<(usize, bool)>> = HashMap::new();
+    for (i, l) in lines.iter().enumerate() {
+        ends.entry(key(l[0])).or_default().push((i, false));
+        ends.entry(key(l[l.len() - 1])).or_default().push((i, true));
+    }
+    let mut used = vec![false; lines.len()];
+    let mut take = |p: DVec2, used: &mut Vec<bool>| -> Option<(usize, bool)> {
+        let list = ends.get_mut(&key(p))?;
+        while let Some((i, at_end)) = list.pop() {
+            if !used[i] {
+                used[i] = true;
+                return Some((i, at_end));
+            }
+        }
+        None
+    };
+    let mut out = Vec::new();
+    for i in 0..lines.len() {
+        if used[i] {
+            continue;
+        }
+        used[i] = true;
+        let mut chain: Vec<DVec2> = lines[i].clone();
+        // Forward from the end, then backward from the start.
+        while let Some((j, at_end)) = take(chain[chain.len() - 1], &mut used) {
+            let l = &lines[j];
+            if at_end {
+                chain.extend(l.iter().rev().skip(1));
+            } else {
+                chain.extend(l.iter().skip(1));
+            }
+        }
+        while let Some((j, at_end)) = take(chain[0], &mut used) {
+            let l = &lines[j];
+            let mut head: Vec<DVec2> = if at_end {
+                l[..l.len() - 1].to_vec()
+            } else {
+                l[1..].iter().rev().copied().collect()
+            };
+            head.extend_from_slice(&chain);
+            chain = head;
+        }
+        out.push(chain);
+    }
+    out
+}
+
+/// Douglas–Peucker: drops points that move the polyline by less than `tol`; keeps both
+/// ends.
+pub fn simplify(points: &[DVec2], tol: f64) -> Vec<DVec2> {
+    let n = points.len();
+    if n <= 2 {
+        return points.to_vec();
+    }
+    let mut keep = vec![false; n];
+    keep[0] = true;
+    keep[n - 1] = true;
+    let mut stack = vec![(0usize, n - 1)];
+    while let Some((a, b)) = stack.pop() {
+        let (pa, pb) = (points[a], points[b]);
+        let mut worst = (0.0, 0usize);
+        for (k, &p) in points.iter().enumerate().take(b).skip(a + 1) {
+            let d = crate::grid::distance_to_segment(p, pa, pb);
+            if d > worst.0 {
+                worst = (d, k);
+            }
+        }
+        if worst.0 > tol {
+            keep[worst.1] = true;
+            stack.push((a, worst.1));
+            stack.push((worst.1, b));
+        }
+    }
+    points
+        .iter()
+        .zip(keep)
+        .filter_map(|(p, k)| k.then_some(*p))
+        .collect()
+}
+
+/// Leaves out strokes that repeat another, point for point at the resolution, in either
+/// direction.
+fn dedupe(strokes: &mut Vec<Vec<DVec2>>, res: f64) {
+    let q = |p: &DVec2| ((p.x / res).round() as i64, (p.y / res).round() as i64);
+    let mut seen = std::collections::HashSet::new();
+    strokes.retain(|s| {
+        let f: Vec<(i64, i64)> = s.iter().map(q).collect();
+        let mut r = f.clone();
+        r.reverse();
+        let canon = if f <= r { f } else { r };
+        seen.insert(canon)
+    });
+}
+
+/// Orders strokes (and turns them) to cut pen-up travel from `start`: nearest end first,
+/// then 2-opt over a window.
+fn order(strokes: Vec<Vec<DVec2>>, start: DVec2) -> Vec<Vec<DVec2>> {
+    let n = strokes.len();
+    if n == 0 {
+        return strokes;
+    }
+    // Greedy nearest end, with a bucket grid of the ends.
+    let (mut lo, mut hi) = (DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY));
+    for s in &strokes {
+        for p in [s[0], s[s.len() - 1]] {
+            lo = lo.min(p);
+            hi = hi.max(p);
+        }
+    }
+    let cells = ((2 * n) as f64).sqrt().ceil().max(1.0) as usize;
+    let size = ((hi - lo) / cells as f64).max(DVec2::splat(1e-9));
+    let cell = |p: DVec2| {
+        let c = ((p - lo) / size).floor();
+        (
+            (c.x.max(0.0) as usize).min(cells - 1),
+            (c.y.max(0.0) as usize).min(cells - 1),
+        )
+    };
+    let mut grid: Vec<Vec<(usize, bool)>> = vec![Vec::new(); cells * cells];
+    for (i, s) in strokes.iter().enumerate() {
+        for (end, p) in [(false, s[0]), (true, s[s.len() - 1])] {
+            let (cx, cy) = cell(p);
+            grid[cy * cells + cx].push((i, end));
+        }
+    }
+    let mut used = vec![false; n];
+    let mut seq: Vec<(usize, bool)> = Vec::with_capacity(n); // (stroke, reversed)
+    let mut at = start;
+    for _ in 0..n {
+        let (cx, cy) = cell(at);
+        let mut best: Option<(f64, usize, bool)> = None;
+        let mut ring = 0usize;
+        loop {
+            let r = ring as isize;
+            for dy in -r..=r {
+                for dx in -r..=r {
+                    if dx.abs() != r && dy.abs() != r {
+                        continue;
+                    }
+                    let (x, y) = (cx as isize + dx, cy as isize + dy);
+                    if x < 0 || y < 0 || x >= cells as isize || y >= cells as isize {
+                        continue;
+                    }
+                    let bucket = &mut grid[y as usize * cells + x as usize];
+                    bucket.retain(|&(i, _)| !used[i]);
+                    for &(i, end) in bucket.iter() {
+                        let s = &strokes[i];
+                        let p = if end { s[s.len() - 1] } else { s[0] };
+                        let d = at.distance_squared(p);
+                        if best.is_none_or(|b| d < b.0 || (d == b.0 && (i, end) < (b.1, b.2))) {
+                            best = Some((d, i, end));
+                        }
+                    }
+                }
+            }
+            // Everything within `ring` cells is searched; a nearer end cannot lie farther.
+            let reach = ring as f64 * size.x.min(size.y);
+            if let Some(b) = best {
+                if b.0.sqrt() <= reach || ring >= cells {
+                    break;
+                }
+            } else if ring >= cells {
+                break;
+            }
+            ring += 1;
+        }
+        let (_, i, end) = best.expect("an unused stroke remains");
+        used[i] = true;
+        seq.push((i, end));
+        let s = &strokes[i];
+        at = if end { s[0] } else { s[s.len() - 1] };
+    }
+    two_opt(&strokes, &mut seq, start);
+    seq.into_iter()
+        .map(|(i, rev)| {
+            let mut s = strokes[i].clone();
+            if rev {
+                s.reverse();
+            }
+            s
+        })
+        .collect()
+}
+
+/// Improves the order by reversing runs of strokes (2-opt) within a window.
+fn two_opt(strokes: &[Vec<DVec2>], seq: &mut [(usize, bool)], start: DVec2) {
+    let first = |&(i, rev): &(usize, bool)| {
+        let s = &strokes[i];
+        if rev {
+            s[s.len() - 1]
+        } else {
+            s[0]
+        }
+    };
+    let last = |&(i, rev): &(usize, bool)| {
+        let s = &strokes[i];
+        if rev {
+            s[0]
+        } else {
+            s[s.len() - 1]
+        }
+    };
+    let n = seq.len();
+    for _ in 0..TWO_OPT_PASSES {
+        let mut improved = false;
+        for a in 0..n {
+            let before = if a == 0 { start } else { last(&seq[a - 1]) };
+            for b in a + 1..n.min(a + TWO_OPT_WINDOW) {
+                // Reversing seq[a..=b] swaps which ends meet its neighbours.
+                let old = before.distance(first(&seq[a]))
+                    + if b + 1 < n {
+                        last(&seq[b]).distance(first(&seq[b + 1]))
+                    } else {
+                        0.0
+                    };
+                let new = before.distance(last(&seq[b]))
+                    + if b + 1 < n {
+                        first(&seq[a]).distance(first(&seq[b + 1]))
+                    } else {
+                        0.0
+                    };
+                if new + 1e-9 < old {
+                    seq[a..=b].reverse();
+                    for s in &mut seq[a..=b] {
+                        s.1 = !s.1;
+                    }
+                    improved = true;
+                }
+            }
+        }
+        if !improved {
+            break;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn pts(v: &[(f64, f64)]) -> Vec<DVec2> {
+        v.iter().map(|&(x, y)| DVec2::new(x, y)).collect()
+    }
+
+    fn path(kind: Kind, v: &[(f64, f64)]) -> Path {
+        Path {
+            family: Family::X,
+            at: 0.0,
+            kind,
+            points: pts(v),
+        }
+    }
+
+    #[test]
+    fn pieces_that_meet_become_one_stroke() {
+        let paths = vec![
+            path(Kind::Visible, &[(0.0, 0.0), (1.0, 0.0)]),
+            path(Kind::Visible, &[(2.0, 0.0), (1.0, 0.0)]),
+            path(Kind::Visible, &[(2.0, 0.0), (2.0, 1.0)]),
+        ];
+        let p = plan(&paths, &Style::default(), DVec2::ZERO);
+        assert_eq!(p.strokes.len(), 1);
+        assert_eq!(p.lifts, 1);
+        assert!((p.inked - 3.0).abs() < 1e-12);
+        // Straight runs collapse to their ends and corners.
+        assert_eq!(p.strokes[0].points.len(), 3);
+    }
+
+    #[test]
+    fn simplify_keeps_ends_and_drops_what_moves_less_than_the_resolution() {
+        let line = pts(&[(0.0, 0.0), (1.0, 0.004), (2.0, 0.0), (3.0, 1.0)]);
+        let s = simplify(&line, 0.01);
+        assert_eq!(s, pts(&[(0.0, 0.0), (2.0, 0.0), (3.0, 1.0)]));
+        assert_eq!(simplify(&line, 0.001).len(), 4);
+    }
+
+    #[test]
+    fn ordering_cuts_travel_and_turns_strokes() {
+        // Strokes along a row, shuffled and some reversed.
+        let mut paths = Vec::new();
+        for k in [3, 0, 4, 1, 2] {
+            let x = k as f64 * 10.0;
+            let seg = if k % 2 == 0 {
+                [(x, 0.0), (x + 5.0, 0.0)]
+            } else {
+                [(x + 5.0, 0.0), (x, 0.0)]
+            };
+            paths.push(path(Kind::Visible, &seg));
+        }
+        let p = plan(&paths, &Style::default(), DVec2::ZERO);
+        assert_eq!(p.strokes.len(), 5);
+        assert!((p.travel - 20.0).abs() < 1e-9, "travel {}", p.travel);
+        for w in p.strokes.windows(2) {
+            assert!(w[0].points[1].x <= w[1].points[0].x);
+        }
+    }
+
+    #[test]
+    fn dashes_are_real_pieces_and_the_pattern_continues() {
+        let mut phase = 0.0;
+        let d = dashes(&pts(&[(0.0, 0.0), (3.5, 0.0)]), (1.0, 1.0), &mut phase);
+        let lens: Vec<f64> = d.iter().map(|s| length(s)).collect();
+        assert_eq!(lens.len(), 2);
+        assert!((lens[0] - 1.0).abs() < 1e-12 && (lens[1] - 1.0).abs() < 1e-12);
+        assert!((phase - 1.5).abs() < 1e-12);
+        // The next piece of the same curve starts half-way through a gap.
+        let d2 = dashes(&pts(&[(10.0, 0.0), (12.0, 0.0)]), (1.0, 1.0), &mut phase);
+        assert_eq!(d2.len(), 1);
+        assert!((d2[0][0].x - 10.5).abs() < 1e-12 && (d2[0][1].x - 11.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn hidden_and_underside_go_to_their_pens_or_away() {
+        let paths = vec![
+            path(Kind::Visible, &[(0.0, 0.0), (10.0, 0.0)]),
+            path(Kind::Underside, &[(0.0, 5.0), (10.0, 5.0)]),
+            path(Kind::Hidden, &[(0.0, 9.0), (10.0, 9.0)]),
+        ];
+        let omit = plan(&paths, &Style::default(), DVec2::ZERO);
+        assert_eq!(omit.pens(), vec![1]);
+        assert_eq!(omit.strokes.len(), 2);
+        let style = Style {
+            hidden: Hidden::Dashed,
+            underside: Underside::Pen,
+            ..Style::default()
+        };
+        let p = plan(&paths, &style, DVec2::ZERO);
+        assert_eq!(p.pens(), vec![1, 2, 3]);
+        let dashes = p.strokes.iter().filter(|s| s.pen == 3).count();
+        assert_eq!(dashes, 5);
+        let style = Style {
+            underside: Underside::Omit,
+            ..Style::default()
+        };
+        assert_eq!(plan(&paths, &style, DVec2::ZERO).strokes.len(), 1);
+    }
+
+    #[test]
+    fn repeated_and_tiny_strokes_are_left_out() {
+        let paths = vec![
+            path(Kind::Visible, &[(0.0, 0.0), (10.0, 0.0)]),
+            path(Kind::Visible, &[(10.0, 5.0), (0.0, 5.0)]),
+            path(Kind::Visible, &[(0.0, 5.0), (10.0, 5.0)]),
+            path(Kind::Visible, &[(50.0, 50.0), (50.004, 50.0)]),
+        ];
+        let p = plan(&paths, &Style::default(), DVec2::ZERO);
+        assert_eq!(p.strokes.len(), 2, "{:?}", p.strokes);
+    }
+}
