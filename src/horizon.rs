@@ -50,6 +50,9 @@ pub const TOUCH_MM: f64 = 1e-9;
 /// other. Crossings computed at the two ends of a shared vertex can differ by rounding.
 pub const JOIN_MM: f64 = 1e-9;
 
+/// The most anchors one line can have.
+pub const MAX_ANCHORS: usize = 4;
+
 /// One band of one slab: covered between `lo` and `hi` for X in `[x0, x1]`, both bounds
 /// linear, given by their values at the slab's ends. `x0 == x1` marks a zero-width slab,
 /// left by a vertical run, that holds one covered interval at exactly that X.
@@ -344,6 +347,8 @@ struct Scratch {
     line: Vec<DVec2>,
     /// A right-to-left run, reversed.
     rev: Vec<DVec2>,
+    /// The slab writer.
+    emit: Emitter,
 }
 
 fn old_band(r: u32) -> OutBand {
@@ -443,7 +448,15 @@ impl Horizon {
         out: &mut PieceBuf,
         mut hidden: Option<&mut PieceBuf>,
     ) {
-        let anchors: Vec<(&[DVec2], u64)> = anchors.iter().map(|a| (&a.pts[..], a.id)).collect();
+        let mut list = [(&[][..], 0u64); MAX_ANCHORS];
+        assert!(
+            anchors.len() <= MAX_ANCHORS,
+            "at most {MAX_ANCHORS} anchors"
+        );
+        for (slot, a) in list.iter_mut().zip(anchors) {
+            *slot = (&a.pts[..], a.id);
+        }
+        let anchors = &list[..anchors.len()];
         let mut pts = std::mem::take(&mut self.scratch.line);
         let mut rev = std::mem::take(&mut self.scratch.rev);
         let first_of_call = out.starts.len();
@@ -541,7 +554,8 @@ impl Horizon {
         let tol = self.tolerance;
         let mut pieces = Pieces::new(out);
         let mut hidden_pieces = hidden_out.map(Pieces::new);
-        let mut emit = Emitter::default();
+        let mut emit = std::mem::take(&mut self.scratch.emit);
+        emit.open = false;
         let mut sc = std::mem::take(&mut self.scratch);
 
         // The sweep starts at the start of the slab that holds `a`, so that a slab split
@@ -551,10 +565,10 @@ impl Horizon {
             _ => a,
         };
         let mut j = 0usize; // current segment of the line: line[j]..line[j+1]
-        let mut ks: Vec<usize> = anchors
-            .iter()
-            .map(|an| an.0.partition_point(|p| p.x <= a).saturating_sub(1))
-            .collect();
+        let mut ks = [0usize; MAX_ANCHORS];
+        for (kn, an) in ks.iter_mut().zip(anchors) {
+            *kn = an.0.partition_point(|p| p.x <= a).saturating_sub(1);
+        }
         let mut group_end = f64::NEG_INFINITY; // end of the slab (or gap) being read
         let mut in_gap = true;
         let mut epoch = 0u64;
@@ -781,6 +795,7 @@ impl Horizon {
             u = v;
         }
         emit.flush(&mut self.left);
+        sc.emit = emit;
         self.scratch = sc;
     }
 
@@ -1090,17 +1105,27 @@ fn anchor_value(anchor: &[DVec2], x: f64) -> Option<f64> {
 /// Its points have strictly increasing page X; a point with a NaN Y marks a break (the
 /// segments on both sides of it are undefined), so holes in the anchor stay open.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Anchor {
-    pts: Vec<DVec2>,
+pub struct Anchor<'a> {
+    /// Borrowed when the line is already finite and strictly increasing in X.
+    pts: std::borrow::Cow<'a, [DVec2]>,
     /// Identifier of its first segment (see [`fresh_ids`]).
     id: u64,
 }
 
-impl Anchor {
+impl<'a> Anchor<'a> {
     /// Prepares `line` (non-finite points are breaks). `None` if its finite points are
     /// not strictly monotone in page X (a vertical line, for one): such a line joins no
     /// strip.
-    pub fn new(line: &[DVec2]) -> Option<Anchor> {
+    pub fn new(line: &'a [DVec2]) -> Option<Anchor<'a>> {
+        if line.len() >= 2
+            && line.windows(2).all(|w| w[1].x > w[0].x && w[1].is_finite())
+            && line[0].is_finite()
+        {
+            return Some(Anchor {
+                id: fresh_ids(line.len()),
+                pts: std::borrow::Cow::Borrowed(line),
+            });
+        }
         let mut pts: Vec<DVec2> = Vec::with_capacity(line.len());
         let mut broken = false;
         for p in line {
@@ -1127,13 +1152,13 @@ impl Anchor {
         }
         pts.windows(2).all(|w| w[1].x > w[0].x).then(|| Anchor {
             id: fresh_ids(pts.len()),
-            pts,
+            pts: std::borrow::Cow::Owned(pts),
         })
     }
 }
 
 /// A bound as the straight segment it lies on, with that segment's identifier.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, Default)]
 struct Lin {
     x0: f64,
     v0: f64,
@@ -1186,7 +1211,7 @@ fn seg_lin(pts: &[DVec2], j: usize, base: u64) -> Lin {
 /// Writes merged slabs to the left of the cursor, joining a slab to the one before it when
 /// every bound continues the same straight segment. The values at a slab's right end are
 /// computed only when it is written, from the segments its bounds lie on.
-#[derive(Default)]
+#[derive(Debug, Clone, Default)]
 struct Emitter {
     x0: f64,
     x1: f64,
@@ -1276,7 +1301,8 @@ mod tests {
         line: &[(f64, f64)],
         anchor: Option<&[(f64, f64)]>,
     ) -> Vec<Vec<(f64, f64)>> {
-        let a = anchor.and_then(|a| Anchor::new(&pl(a)));
+        let pts = anchor.map(pl);
+        let a = pts.as_deref().and_then(Anchor::new);
         h.process(&pl(line), a.as_ref())
             .into_iter()
             .map(|p| p.into_iter().map(|v| (v.x, v.y)).collect())
