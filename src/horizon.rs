@@ -971,6 +971,14 @@ fn visible_in(
             let significant = !covers(grown, s, hs);
             let m = 0.5 * (s + hs);
             let pm = lerp(u, v, pu, pv, m);
+            // A stretch wholly within the tolerance that runs along the nearest bound (a
+            // tie) is not seen: which side of the bound rounding put it on must not decide
+            // whether it is drawn. One that crosses the bound at an angle is the approach
+            // to an exact crossing and belongs to the piece it leads to.
+            if !significant && runs_along(group, (u, v, pu, pv), m, pm) {
+                s = s.max(he);
+                continue;
+            }
             let kind = if group.iter().all(|r| pm > r.hi(m)) {
                 Kind::Underside
             } else {
@@ -1005,6 +1013,29 @@ fn visible_in(
             }
         }
     }
+}
+
+/// Slopes closer than this (page mm per mm) are parallel: a tie. Rounding gives ties a
+/// slope difference near 1e−16; a crossing at 0.0001° already has 2e−6.
+pub const TIE_SLOPE: f64 = 1e-6;
+
+/// Whether the line segment `(u, v, pu, pv)` runs along the bound nearest to it at `m`.
+fn runs_along(group: &[Rec], (u, v, pu, pv): (f64, f64, f64, f64), m: f64, pm: f64) -> bool {
+    let slope = (pv - pu) / (v - u);
+    let mut best = (f64::INFINITY, 0.0);
+    for r in group {
+        let w = r.x1 - r.x0;
+        for (val, sl) in [
+            (r.lo(m), (r.lo1 - r.lo0) / w),
+            (r.hi(m), (r.hi1 - r.hi0) / w),
+        ] {
+            let d = (pm - val).abs();
+            if d < best.0 {
+                best = (d, sl);
+            }
+        }
+    }
+    (slope - best.1).abs() < TIE_SLOPE
 }
 
 /// √(1 + s²): how much farther, vertically, a line of slope `s` is than perpendicularly.
@@ -1637,5 +1668,72 @@ mod tests {
             ),
             vec![vec![(0.0, 0.0), (1.0, 0.0)], vec![(2.0, 0.0), (3.0, 0.0)]]
         );
+    }
+}
+#[cfg(test)]
+mod perturbation {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// Moves a coordinate by `k` ulps.
+    fn nudge(v: f64, k: i64) -> f64 {
+        if v == 0.0 || k == 0 {
+            return v;
+        }
+        let bits = v.to_bits() as i64;
+        f64::from_bits((bits + k) as u64)
+    }
+
+    fn drawn(lines: &[Vec<DVec2>]) -> f64 {
+        let mut h = Horizon::new(0.01);
+        let mut total = 0.0;
+        let mut prev: Option<Vec<DVec2>> = None;
+        for l in lines {
+            let a = prev.as_deref().and_then(Anchor::new);
+            for p in h.process(l, a.as_ref()) {
+                total += p.windows(2).map(|w| w[0].distance(w[1])).sum::<f64>();
+            }
+            prev = Some(l.clone());
+        }
+        total
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(300))]
+        /// Near-parallel, collinear and touching segments: a few ulps of change in the
+        /// input change the drawn length by no more than a few tolerances.
+        #[test]
+        fn a_few_ulps_change_little(
+            seed in prop::collection::vec((0u8..4, -50i32..50, -50i32..50), 2..12),
+            kick in prop::collection::vec(-4i64..=4, 64),
+        ) {
+            // Lines built from a few shared values, so that ties, collinear overlaps,
+            // touching points and near-parallel crossings are common.
+            let mut lines = Vec::new();
+            for (n, &(shape, a, b)) in seed.iter().enumerate() {
+                let y0 = a as f64 * 0.1;
+                let y1 = b as f64 * 0.1;
+                let pts: Vec<DVec2> = match shape {
+                    0 => vec![DVec2::new(0.0, y0), DVec2::new(10.0, y1)],
+                    1 => vec![DVec2::new(0.0, y0), DVec2::new(5.0, y0), DVec2::new(10.0, y1)],
+                    2 => vec![DVec2::new(2.0, y0), DVec2::new(8.0, y0 + 1e-13 * n as f64)],
+                    _ => vec![DVec2::new(0.0, y1), DVec2::new(5.0, y0), DVec2::new(10.0, y1)],
+                };
+                lines.push(pts);
+            }
+            let base = drawn(&lines);
+            let mut k = kick.iter().cycle();
+            let moved: Vec<Vec<DVec2>> = lines
+                .iter()
+                .map(|l| {
+                    l.iter()
+                        .map(|p| DVec2::new(nudge(p.x, *k.next().unwrap()), nudge(p.y, *k.next().unwrap())))
+                        .collect()
+                })
+                .collect();
+            let after = drawn(&moved);
+            prop_assert!((after - base).abs() <= 4.0 * 0.01 * lines.len() as f64,
+                "drawn length {base} became {after}");
+        }
     }
 }
