@@ -146,7 +146,31 @@ pub struct Cli {
     pub stats: bool,
 }
 
+/// `horizon report EXPR [OPTIONS]`: error against run time over a ladder of settings.
+///
+/// Runs the scene with uniform sampling at several densities and adaptive sampling at
+/// several tolerances, in both occlusion modes, measures each drawing against a reference
+/// much finer than the finest rung, and prints a table: setting, evaluations, run time,
+/// error in mm (largest distance from the drawing to the reference and back), and the
+/// length drawn that the reference hides and vice versa.
+#[derive(Debug, Parser)]
+#[command(name = "horizon report", version)]
+pub struct ReportCli {
+    /// The scene, with the same options as a plot.
+    #[command(flatten)]
+    pub plot: Cli,
+
+    /// Write the table as CSV.
+    #[arg(long)]
+    pub csv: bool,
+
+    /// Also draw error against run time (log-log) to this SVG file.
+    #[arg(long, value_name = "FILE.svg")]
+    pub chart: Option<PathBuf>,
+}
+
 const EXAMPLES: &str = "Examples:
+  horizon report 'exp(-(x^2+z^2))' --grid 20 --chart error.svg
   horizon 'sin(x)*cos(z)' -o wave.svg
   horizon 'y = exp(-(x^2+z^2))' --x-range -2:2 --z-range -2:2 --grid 60 --view 40,25 -o bump.hpgl
   horizon '-x^2+z' --x-range -3:3 --view -40,-20 --lines x -f json";

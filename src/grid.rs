@@ -318,6 +318,9 @@ pub struct Tracer<'a, F, P> {
     pub refine: Refine,
     /// Evaluations of f made so far.
     pub evals: usize,
+    /// The largest distance, page mm, found between a midpoint of the curve and the chord
+    /// drawn for it: the a-posteriori error of the sampling.
+    pub max_dev: f64,
     /// Where the points go.
     pub out: &'a mut Vec<DVec2>,
 }
@@ -348,8 +351,10 @@ impl<F: FnMut(f64) -> f64, P: Fn(f64, f64) -> DVec2> Tracer<'_, F, P> {
         }
     }
 
-    /// Continues the curve from (ta, ya) — the last point given — to (tb, yb).
-    pub fn segment(&mut self, ta: f64, ya: f64, tb: f64, yb: f64) {
+    /// Continues the curve from (ta, ya) — the last point given — to (tb, yb). `bend` is
+    /// the chord sag, page mm, that the neighbouring samples predict for this interval
+    /// (see [`predicted_sag`]); `f64::INFINITY` if unknown.
+    pub fn segment(&mut self, ta: f64, ya: f64, tb: f64, yb: f64, bend: f64) {
         match self.refine {
             Refine::Uniform(n) if n > 1 => {
                 let (mut t0, mut y0) = (ta, ya);
@@ -366,8 +371,42 @@ impl<F: FnMut(f64) -> f64, P: Fn(f64, f64) -> DVec2> Tracer<'_, F, P> {
                 }
             }
             Refine::Uniform(_) => self.piece(ta, ya, tb, yb, MAX_DEPTH),
-            Refine::Adaptive(_) => self.piece(ta, ya, tb, yb, 0),
+            Refine::Adaptive(tol) => {
+                let kept = self.clip.keeps(ya) && self.clip.keeps(yb);
+                if kept && bend < PREDICTED_FRACTION * tol {
+                    // The samples around it say the curve is straight to well within the
+                    // tolerance here: no evaluation needed.
+                    self.max_dev = self.max_dev.max(bend);
+                    let p = (self.page)(tb, yb);
+                    self.push(p);
+                } else if kept {
+                    self.thirds(ta, ya, tb, yb, tol);
+                } else {
+                    self.piece(ta, ya, tb, yb, 0);
+                }
+            }
         }
+    }
+
+    /// A grid interval tested at its thirds, not its midpoint: a curve whose inflection
+    /// sits at the midpoint passes through it and would fool a midpoint test.
+    fn thirds(&mut self, ta: f64, ya: f64, tb: f64, yb: f64, tol: f64) {
+        let t1 = ta + (tb - ta) / 3.0;
+        let t2 = tb - (tb - ta) / 3.0;
+        let (y1, y2) = (self.eval(t1), self.eval(t2));
+        if self.clip.keeps(y1) && self.clip.keeps(y2) {
+            let (pa, pb) = ((self.page)(ta, ya), (self.page)(tb, yb));
+            let d1 = distance_to_segment((self.page)(t1, y1), pa, pb);
+            let d2 = distance_to_segment((self.page)(t2, y2), pa, pb);
+            if d1 <= tol && d2 <= tol {
+                self.max_dev = self.max_dev.max(d1).max(d2);
+                self.push(pb);
+                return;
+            }
+        }
+        self.piece(ta, ya, t1, y1, 1);
+        self.piece(t1, y1, t2, y2, 1);
+        self.piece(t2, y2, tb, yb, 1);
     }
 
     /// One interval at refinement depth `depth`.
@@ -375,11 +414,6 @@ impl<F: FnMut(f64) -> f64, P: Fn(f64, f64) -> DVec2> Tracer<'_, F, P> {
         let (ka, kb) = (self.clip.keeps(ya), self.clip.keeps(yb));
         match (ka, kb) {
             (true, true) => {
-                if depth >= MAX_DEPTH {
-                    let p = (self.page)(tb, yb);
-                    self.push(p);
-                    return;
-                }
                 let Refine::Adaptive(tol) = self.refine else {
                     let p = (self.page)(tb, yb);
                     self.push(p);
@@ -393,10 +427,18 @@ impl<F: FnMut(f64) -> f64, P: Fn(f64, f64) -> DVec2> Tracer<'_, F, P> {
                         (self.page)(tm, ym),
                         (self.page)(tb, yb),
                     );
-                    if distance_to_segment(pm, pa, pb) <= tol {
+                    let dev = distance_to_segment(pm, pa, pb);
+                    // At the depth cap the chord is taken whatever it misses by, and that
+                    // miss is what the estimate reports.
+                    if dev <= tol || depth >= MAX_DEPTH {
+                        self.max_dev = self.max_dev.max(dev);
                         self.push(pb);
                         return;
                     }
+                } else if depth >= MAX_DEPTH {
+                    let p = (self.page)(tb, yb);
+                    self.push(p);
+                    return;
                 }
                 self.piece(ta, ya, tm, ym, depth + 1);
                 self.piece(tm, ym, tb, yb, depth + 1);
@@ -449,6 +491,43 @@ impl<F: FnMut(f64) -> f64, P: Fn(f64, f64) -> DVec2> Tracer<'_, F, P> {
         };
         (t, level)
     }
+}
+
+/// An interval whose predicted sag is below this fraction of the tolerance is taken
+/// without evaluating f inside it.
+pub const PREDICTED_FRACTION: f64 = 0.25;
+
+/// The chord sag, page mm, that the page points of the samples around an interval
+/// predict for it: an eighth of the larger second difference at its two ends (the sag of
+/// a parabola through three equally spaced points). `pts` are the page points of the
+/// samples along a line, NaN where undefined; returns one value per interval, infinite
+/// where a second difference is not available.
+pub fn predicted_sag(pts: &[DVec2]) -> Vec<f64> {
+    let n = pts.len();
+    let second = |i: usize| -> f64 {
+        if i == 0 || i + 1 >= n {
+            return f64::INFINITY;
+        }
+        let d = pts[i - 1] - 2.0 * pts[i] + pts[i + 1];
+        if d.is_finite() {
+            d.length()
+        } else {
+            f64::INFINITY
+        }
+    };
+    (0..n.saturating_sub(1))
+        .map(|i| {
+            let (a, b) = (second(i), second(i + 1));
+            // At the ends of a line only one side is known: use it.
+            let m = match (a.is_finite(), b.is_finite()) {
+                (true, true) => a.max(b),
+                (true, false) if i + 2 >= n => a,
+                (false, true) if i == 0 => b,
+                _ => f64::INFINITY,
+            };
+            m / 8.0
+        })
+        .collect()
 }
 
 /// Distance from `p` to the segment from `a` to `b`.

@@ -483,12 +483,12 @@ impl Horizon {
                 let run = &pts[r..=e];
                 match dir {
                     std::cmp::Ordering::Greater => {
-                        self.merge_monotone(run, &anchors, out, hidden.as_deref_mut())
+                        self.merge_monotone(run, anchors, out, hidden.as_deref_mut())
                     }
                     std::cmp::Ordering::Less => {
                         rev.clear();
                         rev.extend(run.iter().rev());
-                        self.merge_monotone(&rev, &anchors, out, hidden.as_deref_mut());
+                        self.merge_monotone(&rev, anchors, out, hidden.as_deref_mut());
                         out.reverse_from(before);
                         if let Some(h) = hidden.as_deref_mut() {
                             h.reverse_from(hidden_before);

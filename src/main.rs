@@ -22,8 +22,15 @@ use horizon::scene::{plot_with_stats, Scene};
 use horizon::view::View;
 
 fn main() -> ExitCode {
-    let args = cli::Cli::parse();
-    match run(&args) {
+    // `horizon report EXPR …` takes the same options as a plot, plus its own.
+    let mut argv: Vec<std::ffi::OsString> = std::env::args_os().collect();
+    let result = if argv.get(1).is_some_and(|a| a == "report") {
+        argv.remove(1);
+        report(&cli::ReportCli::parse_from(argv))
+    } else {
+        run(&cli::Cli::parse_from(argv))
+    };
+    match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e:#}");
@@ -36,6 +43,115 @@ fn run(args: &cli::Cli) -> Result<()> {
     let t0 = Instant::now();
     let expression = Expression::parse(&args.expr)?;
     let t_parse = t0.elapsed();
+    let (scene, opts) = scene_from(args, expression)?;
+
+    let t1 = Instant::now();
+    let (drawing, stats) = plot_with_stats(&scene)?;
+    let t_plot = t1.elapsed();
+    if let Some(a) = &stats.auto_clip {
+        note_auto_clip(a);
+    }
+
+    let out = args.output.as_deref().filter(|p| p.as_os_str() != "-");
+    let format: Format = args
+        .format
+        .map(Into::into)
+        .unwrap_or_else(|| cli::format_for(out));
+    let t2 = Instant::now();
+    // JSON writes the runs themselves: no strokes to plan.
+    let plan = if format == Format::Json {
+        horizon::strokes::Plan::default()
+    } else {
+        output::plan(&drawing, format, &opts)
+    };
+    if format == Format::Hpgl {
+        horizon::output::hpgl::check(&drawing, &plan, &opts.device)?;
+    }
+    match out {
+        None => {
+            let stdout = std::io::stdout();
+            let mut w = std::io::BufWriter::new(stdout.lock());
+            output::write(&drawing, &plan, format, &opts, &mut w)
+                .context("cannot write to standard output")?;
+            w.flush().context("cannot write to standard output")?;
+        }
+        Some(path) => write_atomically(path, |w| output::write(&drawing, &plan, format, &opts, w))?,
+    }
+    let t_write = t2.elapsed();
+    if args.stats {
+        eprintln!(
+            "time: parse {:.3} ms, sample {:.3} ms, hidden-line removal {:.3} ms, write {:.3} ms (plot {:.3} ms)\n\
+             evaluations {}, occluders per interval {}x{}, lines {}\n\
+             segments in {}, drawn {}, paths {}, drawn length {:.1} mm, silhouette peak {} bands\n\
+             error estimate {:.4} mm\n\
+             strokes {}, inked {:.1} mm, pen-up travel {:.1} mm, pen lifts {}",
+            t_parse.as_secs_f64() * 1e3,
+            stats.sample_seconds * 1e3,
+            stats.hidden_seconds * 1e3,
+            t_write.as_secs_f64() * 1e3,
+            t_plot.as_secs_f64() * 1e3,
+            stats.evaluations,
+            stats.occluders.0,
+            stats.occluders.1,
+            stats.items,
+            stats.segments_in,
+            stats.segments_drawn,
+            drawing.paths.len(),
+            stats.drawn_length,
+            stats.peak_breakpoints,
+            stats.error_estimate,
+            plan.strokes.len(),
+            plan.inked,
+            plan.travel,
+            plan.lifts,
+        );
+    }
+    Ok(())
+}
+
+/// `horizon report`: the scene over the ladder of settings, measured against a much finer
+/// reference.
+fn report(args: &cli::ReportCli) -> Result<()> {
+    let expression = Expression::parse(&args.plot.expr)?;
+    let (scene, _) = scene_from(&args.plot, expression)?;
+    let ladder = horizon::report::ladder();
+    let rows = horizon::report::run_report(&scene, &ladder)?;
+    let stdout = std::io::stdout();
+    let mut w = std::io::BufWriter::new(stdout.lock());
+    if args.csv {
+        horizon::report::write_csv(&rows, &mut w)?;
+    } else {
+        horizon::report::write_table(&rows, &mut w)?;
+    }
+    w.flush().context("cannot write to standard output")?;
+    if let Some(path) = &args.chart {
+        write_atomically(path, |w| {
+            horizon::report::write_chart_svg(&rows, w).map_err(std::io::Error::other)
+        })?;
+    }
+    Ok(())
+}
+
+/// Says on standard error what y range the pole rule chose.
+fn note_auto_clip(a: &horizon::grid::AutoClip) {
+    let at: Vec<String> = a
+        .poles
+        .iter()
+        .map(|(x, z)| format!("({}, {})", short(*x), short(*z)))
+        .collect();
+    let range = match (a.clip.lo.is_finite(), a.clip.hi.is_finite()) {
+        (true, true) => format!("to {}:{}", short(a.clip.lo), short(a.clip.hi)),
+        (false, _) => format!("above {}", short(a.clip.hi)),
+        (_, false) => format!("below {}", short(a.clip.lo)),
+    };
+    eprintln!(
+        "note: f diverges near {}; y is cut {range} (set --y-range MIN:MAX to choose)",
+        at.join(" and "),
+    );
+}
+
+/// The scene and output options the command line asks for.
+fn scene_from(args: &cli::Cli, expression: Expression) -> Result<(Scene, output::Options)> {
     let mut scene = Scene::new(expression);
     scene.x_range = args.x_range;
     scene.z_range = args.z_range;
@@ -103,80 +219,7 @@ fn run(args: &cli::Cli) -> Result<()> {
         device: args.device,
         speed: args.speed,
     };
-
-    let t1 = Instant::now();
-    let (drawing, stats) = plot_with_stats(&scene)?;
-    let t_plot = t1.elapsed();
-    if let Some(a) = &stats.auto_clip {
-        let at: Vec<String> = a
-            .poles
-            .iter()
-            .map(|(x, z)| format!("({}, {})", short(*x), short(*z)))
-            .collect();
-        let range = match (a.clip.lo.is_finite(), a.clip.hi.is_finite()) {
-            (true, true) => format!("to {}:{}", short(a.clip.lo), short(a.clip.hi)),
-            (false, _) => format!("above {}", short(a.clip.hi)),
-            (_, false) => format!("below {}", short(a.clip.lo)),
-        };
-        eprintln!(
-            "note: f diverges near {}; y is cut {range} (set --y-range MIN:MAX to choose)",
-            at.join(" and "),
-        );
-    }
-
-    let out = args.output.as_deref().filter(|p| p.as_os_str() != "-");
-    let format: Format = args
-        .format
-        .map(Into::into)
-        .unwrap_or_else(|| cli::format_for(out));
-    let t2 = Instant::now();
-    // JSON writes the runs themselves: no strokes to plan.
-    let plan = if format == Format::Json {
-        horizon::strokes::Plan::default()
-    } else {
-        output::plan(&drawing, format, &opts)
-    };
-    if format == Format::Hpgl {
-        horizon::output::hpgl::check(&drawing, &plan, &opts.device)?;
-    }
-    match out {
-        None => {
-            let stdout = std::io::stdout();
-            let mut w = std::io::BufWriter::new(stdout.lock());
-            output::write(&drawing, &plan, format, &opts, &mut w)
-                .context("cannot write to standard output")?;
-            w.flush().context("cannot write to standard output")?;
-        }
-        Some(path) => write_atomically(path, |w| output::write(&drawing, &plan, format, &opts, w))?,
-    }
-    let t_write = t2.elapsed();
-    if args.stats {
-        eprintln!(
-            "time: parse {:.3} ms, sample {:.3} ms, hidden-line removal {:.3} ms, write {:.3} ms (plot {:.3} ms)\n\
-             evaluations {}, occluders per interval {}x{}, lines {}\n\
-             segments in {}, drawn {}, paths {}, drawn length {:.1} mm, silhouette peak {} bands\n\
-             strokes {}, inked {:.1} mm, pen-up travel {:.1} mm, pen lifts {}",
-            t_parse.as_secs_f64() * 1e3,
-            stats.sample_seconds * 1e3,
-            stats.hidden_seconds * 1e3,
-            t_write.as_secs_f64() * 1e3,
-            t_plot.as_secs_f64() * 1e3,
-            stats.evaluations,
-            stats.occluders.0,
-            stats.occluders.1,
-            stats.items,
-            stats.segments_in,
-            stats.segments_drawn,
-            drawing.paths.len(),
-            stats.drawn_length,
-            stats.peak_breakpoints,
-            plan.strokes.len(),
-            plan.inked,
-            plan.travel,
-            plan.lifts,
-        );
-    }
-    Ok(())
+    Ok((scene, opts))
 }
 
 /// Writes through `write` into a temporary file beside `path`, then renames it over

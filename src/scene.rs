@@ -244,6 +244,10 @@ pub struct Prepared {
     pub occluders: (usize, usize),
     /// Evaluations of f, grid and refinement together.
     pub evaluations: usize,
+    /// A-posteriori error estimate, page mm: the largest miss found between a sampled
+    /// midpoint and its chord, or the chord sag left between occluder lines, whichever
+    /// is larger.
+    pub error_estimate: f64,
     /// The lines, in processing order.
     pub items: Vec<Item>,
 }
@@ -265,11 +269,10 @@ fn refined(g: &[f64], r: usize) -> Positions {
     out
 }
 
-/// How many occluder intervals a grid interval needs along one axis so that chords
-/// between occluder lines sag less than `tol` mm: from the 99th percentile of the page
-/// second differences of the samples along that axis (sag ≈ |Δ²|/8, and r lines cut it by
-/// r²).
-fn occluder_factor(page: &[DVec2], nx: usize, nz: usize, along_x: bool, tol: f64) -> usize {
+/// The chord sag, page mm, of lines across grid intervals along one axis: from the 99th
+/// percentile of the page second differences of the samples along that axis
+/// (sag ≈ |Δ²|/8).
+fn sag(page: &[DVec2], nx: usize, nz: usize, along_x: bool) -> f64 {
     let mut sags: Vec<f64> = Vec::new();
     let at = |i: usize, j: usize| page[j * nx + i];
     if along_x {
@@ -292,10 +295,15 @@ fn occluder_factor(page: &[DVec2], nx: usize, nz: usize, along_x: bool, tol: f64
         }
     }
     if sags.is_empty() {
-        return 1;
+        return 0.0;
     }
     let k = ((sags.len() - 1) as f64 * 0.99).round() as usize;
-    let sag = *sags.select_nth_unstable_by(k, f64::total_cmp).1;
+    *sags.select_nth_unstable_by(k, f64::total_cmp).1
+}
+
+/// How many occluder intervals a grid interval needs so that a sag of `sag` mm falls
+/// below `tol` (r lines cut it by r²).
+fn factor(sag: f64, tol: f64) -> usize {
     ((sag / tol).sqrt().ceil() as usize).clamp(1, MAX_OCCLUDER_REFINE)
 }
 
@@ -355,12 +363,10 @@ pub fn prepare(scene: &Scene) -> Result<Prepared> {
         Refine::Adaptive(t) => t,
         Refine::Uniform(_) => DEFAULT_SAMPLING_MM,
     };
+    let (sx, sz) = (sag(&page, nx, nz, true), sag(&page, nx, nz, false));
     let (mut rx, mut rz) = match scene.occlusion {
         Occlusion::Lines => (1, 1),
-        Occlusion::Surface => (
-            occluder_factor(&page, nx, nz, true, sag_tol),
-            occluder_factor(&page, nx, nz, false, sag_tol),
-        ),
+        Occlusion::Surface => (factor(sx, sag_tol), factor(sz, sag_tol)),
     };
     while ((nx - 1) * rx + 1) * ((nz - 1) * rz + 1) > MAX_LATTICE.max(nx * nz) {
         if rx >= rz {
@@ -369,6 +375,11 @@ pub fn prepare(scene: &Scene) -> Result<Prepared> {
             rz -= 1;
         }
     }
+    let occluder_sag = match scene.occlusion {
+        Occlusion::Lines => 0.0,
+        Occlusion::Surface => (sx / (rx * rx) as f64).max(sz / (rz * rz) as f64),
+    };
+    let scale_before = projection.scale;
     let px = refined(&grid.xs, rx);
     let pz = refined(&grid.zs, rz);
     let lattice = if rx == 1 && rz == 1 {
@@ -388,6 +399,7 @@ pub fn prepare(scene: &Scene) -> Result<Prepared> {
         lattice: &lattice,
         px: &px,
         pz: &pz,
+        max_dev: std::cell::Cell::new(0.0),
     };
     let (mut items, evals) = match (scene.occlusion, scene.lines) {
         (Occlusion::Lines, Lines::X) => lines.single(Family::X),
@@ -395,6 +407,7 @@ pub fn prepare(scene: &Scene) -> Result<Prepared> {
         _ => lines.wireframe(),
     };
     evaluations += evals;
+    let sampling_error = lines.max_dev.get();
     let projection = refit(&mut items, projection, scene.page, scene.margin);
     Ok(Prepared {
         grid,
@@ -403,6 +416,8 @@ pub fn prepare(scene: &Scene) -> Result<Prepared> {
         auto_clip,
         occluders: (rx, rz),
         evaluations,
+        // The refit scales the page: the estimate scales with it.
+        error_estimate: sampling_error.max(occluder_sag) * projection.scale / scale_before,
         items,
     })
 }
@@ -467,6 +482,8 @@ struct Lines3<'a> {
     /// Lattice positions along x and along z.
     px: &'a Positions,
     pz: &'a Positions,
+    /// The largest sampling error found while tracing, page mm.
+    max_dev: std::cell::Cell<f64>,
 }
 
 impl Lines3<'_> {
@@ -506,6 +523,7 @@ impl Lines3<'_> {
             clip: self.clip,
             refine: self.scene.refine,
             evals: 0,
+            max_dev: 0.0,
             out: &mut out,
         };
         let steps: Vec<usize> = if t0 <= t1 {
@@ -513,17 +531,51 @@ impl Lines3<'_> {
         } else {
             (t1..=t0).rev().collect()
         };
+        let bends = match self.scene.refine {
+            Refine::Adaptive(_) => {
+                // The whole line's samples, so that pieces see their neighbours too.
+                let n = along.len();
+                let page_at = |t: usize| {
+                    let y = self.value(f, k, t);
+                    let y = if self.clip.keeps(y) { y } else { f64::NAN };
+                    match f {
+                        Family::X => proj.to_page(along[t].0, y, c),
+                        Family::Z => proj.to_page(c, y, along[t].0),
+                    }
+                };
+                let lo = steps.iter().min().copied().unwrap_or(0).saturating_sub(1);
+                let hi = (steps.iter().max().copied().unwrap_or(0) + 2).min(n);
+                let pts: Vec<DVec2> = (lo..hi).map(page_at).collect();
+                let sag = grid::predicted_sag(&pts);
+                Some((lo, sag))
+            }
+            Refine::Uniform(_) => None,
+        };
         tracer.start(along[steps[0]].0, self.value(f, k, steps[0]));
         for w in steps.windows(2) {
             let (a, b) = (w[0], w[1]);
+            let bend = bends
+                .as_ref()
+                .map_or(f64::INFINITY, |(lo, sag)| sag[a.min(b) - lo]);
             tracer.segment(
                 along[a].0,
                 self.value(f, k, a),
                 along[b].0,
                 self.value(f, k, b),
+                bend,
             );
         }
-        let evals = tracer.evals;
+        let (evals, mut dev) = (tracer.evals, tracer.max_dev);
+        if let Refine::Uniform(_) = self.scene.refine {
+            // No midpoints were evaluated: estimate the chord error from the polyline's
+            // own bends (half the spacing sags about a quarter as much).
+            for w in out.windows(3) {
+                if w.iter().all(|p| p.is_finite()) {
+                    dev = dev.max(0.25 * grid::distance_to_segment(w[1], w[0], w[2]));
+                }
+            }
+        }
+        self.max_dev.set(self.max_dev.get().max(dev));
         (out, evals)
     }
 
@@ -615,6 +667,8 @@ pub struct Stats {
     pub hidden_seconds: f64,
     /// The y range chosen by the pole rule, if it cut the surface.
     pub auto_clip: Option<grid::AutoClip>,
+    /// A-posteriori error estimate, page mm (see [`Prepared::error_estimate`]).
+    pub error_estimate: f64,
     /// Segments handed to the engine.
     pub segments_in: usize,
     /// Segments in the drawn paths.
@@ -727,6 +781,7 @@ pub fn plot_with_stats(scene: &Scene) -> Result<(Drawing, Stats)> {
     stats.occluders = prepared.occluders;
     stats.items = prepared.items.len();
     stats.auto_clip = prepared.auto_clip.clone();
+    stats.error_estimate = prepared.error_estimate;
     let drawing = Drawing {
         expression: scene.expression.source().to_string(),
         x_range: [scene.x_range.0, scene.x_range.1],
