@@ -161,11 +161,15 @@ pub fn auto_clip(expr: &Expression, grid: &Grid) -> Option<AutoClip> {
     if v.len() < 8 {
         return None;
     }
-    v.sort_by(f64::total_cmp);
-    let q = |p: f64| v[((v.len() - 1) as f64 * p).round() as usize];
+    // Three selections instead of a sort: this runs on every plot.
+    let mut q = |p: f64| {
+        let k = ((v.len() - 1) as f64 * p).round() as usize;
+        *v.select_nth_unstable_by(k, f64::total_cmp).1
+    };
     let (q02, q50, q98) = (q(0.02), q(0.5), q(0.98));
+    let lo = v.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
     let spread = q98 - q02;
-    let (lo, hi) = (v[0], v[v.len() - 1]);
     let mut clip = Clip::NONE;
     let mut poles = Vec::new();
     for top in [true, false] {

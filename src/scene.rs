@@ -399,7 +399,7 @@ pub fn prepare(scene: &Scene) -> Result<Prepared> {
         lattice: &lattice,
         px: &px,
         pz: &pz,
-        max_dev: std::cell::Cell::new(0.0),
+        max_dev: std::sync::atomic::AtomicU64::new(0),
     };
     let (mut items, evals) = match (scene.occlusion, scene.lines) {
         (Occlusion::Lines, Lines::X) => lines.single(Family::X),
@@ -407,7 +407,7 @@ pub fn prepare(scene: &Scene) -> Result<Prepared> {
         _ => lines.wireframe(),
     };
     evaluations += evals;
-    let sampling_error = lines.max_dev.get();
+    let sampling_error = f64::from_bits(lines.max_dev.load(std::sync::atomic::Ordering::Relaxed));
     let projection = refit(&mut items, projection, scene.page, scene.margin);
     Ok(Prepared {
         grid,
@@ -482,8 +482,9 @@ struct Lines3<'a> {
     /// Lattice positions along x and along z.
     px: &'a Positions,
     pz: &'a Positions,
-    /// The largest sampling error found while tracing, page mm.
-    max_dev: std::cell::Cell<f64>,
+    /// The largest sampling error found while tracing, page mm, as f64 bits (tracing runs
+    /// on several threads; non-negative f64s order like their bits).
+    max_dev: std::sync::atomic::AtomicU64,
 }
 
 impl Lines3<'_> {
@@ -526,37 +527,45 @@ impl Lines3<'_> {
             max_dev: 0.0,
             out: &mut out,
         };
-        let steps: Vec<usize> = if t0 <= t1 {
-            (t0..=t1).collect()
-        } else {
-            (t1..=t0).rev().collect()
-        };
-        let bends = match self.scene.refine {
-            Refine::Adaptive(_) => {
-                // The whole line's samples, so that pieces see their neighbours too.
-                let n = along.len();
-                let page_at = |t: usize| {
-                    let y = self.value(f, k, t);
-                    let y = if self.clip.keeps(y) { y } else { f64::NAN };
-                    match f {
-                        Family::X => proj.to_page(along[t].0, y, c),
-                        Family::Z => proj.to_page(c, y, along[t].0),
-                    }
-                };
-                let lo = steps.iter().min().copied().unwrap_or(0).saturating_sub(1);
-                let hi = (steps.iter().max().copied().unwrap_or(0) + 2).min(n);
-                let pts: Vec<DVec2> = (lo..hi).map(page_at).collect();
-                let sag = grid::predicted_sag(&pts);
-                Some((lo, sag))
+        let n = along.len();
+        let page_at = |t: usize| {
+            let y = self.value(f, k, t);
+            let y = if self.clip.keeps(y) { y } else { f64::NAN };
+            match f {
+                Family::X => proj.to_page(along[t].0, y, c),
+                Family::Z => proj.to_page(c, y, along[t].0),
             }
-            Refine::Uniform(_) => None,
         };
-        tracer.start(along[steps[0]].0, self.value(f, k, steps[0]));
-        for w in steps.windows(2) {
-            let (a, b) = (w[0], w[1]);
-            let bend = bends
-                .as_ref()
-                .map_or(f64::INFINITY, |(lo, sag)| sag[a.min(b) - lo]);
+        // The chord sag the samples around interval (i, i + 1) predict (see
+        // `grid::predicted_sag`), from the whole line's samples.
+        let second = |i: usize| -> f64 {
+            if i == 0 || i + 1 >= n {
+                return f64::INFINITY;
+            }
+            let d = page_at(i - 1) - 2.0 * page_at(i) + page_at(i + 1);
+            if d.is_finite() {
+                d.length()
+            } else {
+                f64::INFINITY
+            }
+        };
+        let bend = |i: usize| -> f64 {
+            let (a, b) = (second(i), second(i + 1));
+            let m = match (a.is_finite(), b.is_finite()) {
+                (true, true) => a.max(b),
+                (true, false) if i + 2 >= n => a,
+                (false, true) if i == 0 => b,
+                _ => f64::INFINITY,
+            };
+            m / 8.0
+        };
+        let adaptive = matches!(self.scene.refine, Refine::Adaptive(_));
+        let steps = |i: usize| if t0 <= t1 { t0 + i } else { t0 - i };
+        let count = t0.abs_diff(t1);
+        tracer.start(along[t0].0, self.value(f, k, t0));
+        for i in 0..count {
+            let (a, b) = (steps(i), steps(i + 1));
+            let bend = if adaptive { bend(a.min(b)) } else { f64::INFINITY };
             tracer.segment(
                 along[a].0,
                 self.value(f, k, a),
@@ -575,7 +584,8 @@ impl Lines3<'_> {
                 }
             }
         }
-        self.max_dev.set(self.max_dev.get().max(dev));
+        self.max_dev
+            .fetch_max(dev.max(0.0).to_bits(), std::sync::atomic::Ordering::Relaxed);
         (out, evals)
     }
 
@@ -593,16 +603,20 @@ impl Lines3<'_> {
 
     /// Whole lines of one family, front to back, each anchored to the one before.
     fn single(&self, f: Family) -> (Vec<Item>, usize) {
+        use rayon::prelude::*;
         let n_along = self.positions(f.other()).len();
         let (t0, t1) = if self.proj.points_ascending(f) {
             (0, n_along - 1)
         } else {
             (n_along - 1, 0)
         };
-        let mut items = Vec::new();
+        let lines = order(self.positions(f).len(), self.proj.lines_ascending(f));
+        // Traced in parallel; the order of the items does not depend on the threads.
+        let traced: Vec<(Vec<DVec2>, usize)> =
+            lines.par_iter().map(|&k| self.trace(f, k, t0, t1)).collect();
+        let mut items = Vec::with_capacity(lines.len());
         let mut evals = 0;
-        for k in order(self.positions(f).len(), self.proj.lines_ascending(f)) {
-            let (pts, e) = self.trace(f, k, t0, t1);
+        for (&k, (pts, e)) in lines.iter().zip(traced) {
             evals += e;
             let anchors = items.len().checked_sub(1).into_iter().collect();
             items.push(self.item(f, k, pts, anchors));
@@ -612,6 +626,7 @@ impl Lines3<'_> {
 
     /// The wireframe order (see the module doc), over every lattice line.
     fn wireframe(&self) -> (Vec<Item>, usize) {
+        use rayon::prelude::*;
         let p = self.proj.primary();
         let s = p.other();
         let n_s = self.positions(s).len();
@@ -620,17 +635,30 @@ impl Lines3<'_> {
         } else {
             (n_s - 1, 0)
         };
-        let mut items = Vec::new();
+        let prim = order(self.positions(p).len(), self.proj.lines_ascending(p));
+        let sec = order(n_s, self.proj.lines_ascending(s));
+        // Every line and piece is traced in parallel, then laid out in processing order.
+        let lines: Vec<(Vec<DVec2>, usize)> =
+            prim.par_iter().map(|&k| self.trace(p, k, t0, t1)).collect();
+        let pieces: Vec<(Vec<DVec2>, usize)> = (1..prim.len())
+            .into_par_iter()
+            .flat_map_iter(|t| {
+                let (kp, k) = (prim[t - 1], prim[t]);
+                sec.iter().map(move |&b| self.trace(s, b, kp, k))
+            })
+            .collect();
+        let mut items = Vec::with_capacity(lines.len() + pieces.len());
         let mut evals = 0;
-        let mut prev: Option<(usize, usize)> = None; // (line, item index)
-        for k in order(self.positions(p).len(), self.proj.lines_ascending(p)) {
+        let mut pieces = pieces.into_iter();
+        let mut prev: Option<usize> = None; // item index of the line before
+        for (&k, (pts, e)) in prim.iter().zip(lines) {
             let mut anchors = Vec::new();
-            if let Some((kp, ip)) = prev {
+            if let Some(ip) = prev {
                 // Each piece is joined to the piece before it in the strip (the cells
                 // between them), and to the line in front where that piece does not reach.
                 let first = items.len();
-                for b in order(n_s, self.proj.lines_ascending(s)) {
-                    let (pts, e) = self.trace(s, b, kp, k);
+                for &b in &sec {
+                    let (pts, e) = pieces.next().expect("one piece per strip and line");
                     evals += e;
                     let mut a = vec![ip];
                     if items.len() > first {
@@ -642,9 +670,8 @@ impl Lines3<'_> {
                 // to the strip's edge pieces.
                 anchors = vec![ip, first, items.len() - 1];
             }
-            let (pts, e) = self.trace(p, k, t0, t1);
             evals += e;
-            prev = Some((k, items.len()));
+            prev = Some(items.len());
             items.push(self.item(p, k, pts, anchors));
         }
         (items, evals)
