@@ -685,16 +685,47 @@ impl Horizon {
 
             let pu = seg_at(line, j, u);
             let pv = seg_at(line, j, v);
-            // The common case in a dense wireframe: one band, and the line (and its anchor)
-            // strictly inside it. Nothing is visible and nothing changes.
-            if let [r] = group.as_slice() {
-                let inside =
-                    |a: f64, b: f64| r.lo(u) < a && a < r.hi(u) && r.lo(v) < b && b < r.hi(v);
-                if inside(pu, pv)
-                    && (!anchor_here || inside(seg_at(anchor, k, u), seg_at(anchor, k, v)))
-                    && hidden_pieces.is_none()
-                {
+            // The common cases in a dense wireframe, with one band and no hidden runs
+            // wanted: the line (and its anchor) inside the band — nothing is visible and
+            // nothing changes — or the line wholly beyond one bound with its anchor inside:
+            // all of it is visible and it becomes that bound.
+            if let ([r], None) = (group.as_slice(), hidden_pieces.as_ref()) {
+                let (lu, lv, hu, hv) = (r.lo(u), r.lo(v), r.hi(u), r.hi(v));
+                let within = |a: f64, b: f64| lu <= a && a <= hu && lv <= b && b <= hv;
+                // Without an anchor the line covers only itself: inside the band that
+                // changes nothing, beyond it it is a band of its own (the general path).
+                let q_in = anchor_here && within(seg_at(anchor, k, u), seg_at(anchor, k, v));
+                if (q_in || !anchor_here) && within(pu, pv) {
                     emit.push(u, v, &[old_band(0)], &inputs, &mut self.left);
+                    u = v;
+                    continue;
+                }
+                let w = r.x1 - r.x0;
+                let (el, eh) = (
+                    tol * secant((r.lo1 - r.lo0) / w),
+                    tol * secant((r.hi1 - r.hi0) / w),
+                );
+                let v_is_vertex = v == line[j + 1].x;
+                let at_u = DVec2::new(u, pu);
+                let at_v = DVec2::new(v, pv);
+                let j32 = j as u32;
+                if q_in && pu < lu && pv < lv && (lu - pu > el || lv - pv > el) {
+                    pieces.add(at_u, at_v, true, !v_is_vertex, Kind::Visible);
+                    let band = OutBand {
+                        lo: Src::Line(j32),
+                        hi: Src::Old { r: 0, hi: true },
+                    };
+                    emit.push(u, v, &[band], &inputs, &mut self.left);
+                    u = v;
+                    continue;
+                }
+                if q_in && pu > hu && pv > hv && (pu - hu > eh || pv - hv > eh) {
+                    pieces.add(at_u, at_v, true, !v_is_vertex, Kind::Underside);
+                    let band = OutBand {
+                        lo: Src::Old { r: 0, hi: false },
+                        hi: Src::Line(j32),
+                    };
+                    emit.push(u, v, &[band], &inputs, &mut self.left);
                     u = v;
                     continue;
                 }
