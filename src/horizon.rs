@@ -231,6 +231,11 @@ impl PieceBuf {
             return;
         }
         let base = self.starts[first];
+        if first + 1 == self.starts.len() {
+            // One piece, the usual case: no bookkeeping.
+            self.points[base..].reverse();
+            return;
+        }
         let lens: Vec<usize> = self.pieces().skip(first).map(|p| p.len()).collect();
         self.points[base..].reverse();
         self.kinds[first..].reverse();

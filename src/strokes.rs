@@ -417,9 +417,8 @@ fn order(strokes: Vec<Vec<DVec2>>, start: DVec2) -> Vec<Vec<DVec2>> {
                     if x < 0 || y < 0 || x >= cells as isize || y >= cells as isize {
                         continue;
                     }
-                    let bucket = &mut grid[y as usize * cells + x as usize];
-                    bucket.retain(|&(i, _)| !used[i]);
-                    for &(i, end) in bucket.iter() {
+                    let bucket = &grid[y as usize * cells + x as usize];
+                    for &(i, end) in bucket.iter().filter(|e| !used[e.0]) {
                         let s = &strokes[i];
                         let p = if end { s[s.len() - 1] } else { s[0] };
                         let d = at.distance_squared(p);
