@@ -565,7 +565,11 @@ impl Lines3<'_> {
         tracer.start(along[t0].0, self.value(f, k, t0));
         for i in 0..count {
             let (a, b) = (steps(i), steps(i + 1));
-            let bend = if adaptive { bend(a.min(b)) } else { f64::INFINITY };
+            let bend = if adaptive {
+                bend(a.min(b))
+            } else {
+                f64::INFINITY
+            };
             tracer.segment(
                 along[a].0,
                 self.value(f, k, a),
@@ -612,8 +616,10 @@ impl Lines3<'_> {
         };
         let lines = order(self.positions(f).len(), self.proj.lines_ascending(f));
         // Traced in parallel; the order of the items does not depend on the threads.
-        let traced: Vec<(Vec<DVec2>, usize)> =
-            lines.par_iter().map(|&k| self.trace(f, k, t0, t1)).collect();
+        let traced: Vec<(Vec<DVec2>, usize)> = lines
+            .par_iter()
+            .map(|&k| self.trace(f, k, t0, t1))
+            .collect();
         let mut items = Vec::with_capacity(lines.len());
         let mut evals = 0;
         for (&k, (pts, e)) in lines.iter().zip(traced) {
