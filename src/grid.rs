@@ -8,13 +8,15 @@ use glam::DVec2;
 use crate::error::{Error, Result};
 use crate::expr::Expression;
 
-/// The most samples a grid may have. Past this the grid is refused before anything is
-/// allocated: each sample costs about 40 bytes along the pipeline (value, page point,
-/// silhouette share), so this caps a plot at roughly 1 GB.
-pub const MAX_SAMPLES: usize = 25_000_000;
+/// The most samples a grid may have (2000 × 2000). Past this the grid is refused before
+/// anything is allocated: each sample costs about 400 bytes along the pipeline (value,
+/// page points of lines and pieces, silhouette share, paths), so this caps a plot at
+/// roughly 1.6 GB.
+pub const MAX_SAMPLES: usize = 4_000_000;
 
-/// Bytes of memory one sample needs along the pipeline, for the refusal message.
-const BYTES_PER_SAMPLE: usize = 40;
+/// Bytes of memory one sample needs along the pipeline, for the refusal message: measured
+/// 335–376 bytes a sample (samples, page points, lines, silhouette, paths, output).
+const BYTES_PER_SAMPLE: usize = 400;
 
 /// The sampled surface.
 #[derive(Debug, Clone, PartialEq)]
@@ -263,9 +265,10 @@ fn climb(
     (halvings == 30).then_some((v20, v, at))
 }
 
-/// The deepest an interval between two samples is halved while refining a line: at most
-/// 2^12 = 4096 pieces per grid interval, so that `sin(1/x)` and vertical walls terminate.
-pub const MAX_DEPTH: u32 = 12;
+/// The deepest an interval between two samples is cut in three while refining a line: at
+/// most 3^8 = 6561 pieces per grid interval, so that `sin(1/x)` and vertical walls
+/// terminate.
+pub const MAX_DEPTH: u32 = 8;
 
 /// Halvings of a parameter interval while searching for the edge of the defined region or
 /// a clip level: 2^−48 of a grid interval, at the resolution of f64.
@@ -384,7 +387,7 @@ impl<F: FnMut(f64) -> f64, P: Fn(f64, f64) -> DVec2> Tracer<'_, F, P> {
                     let p = (self.page)(tb, yb);
                     self.push(p);
                 } else if kept {
-                    self.thirds(ta, ya, tb, yb, tol);
+                    self.thirds(ta, ya, tb, yb, tol, 0);
                 } else {
                     self.piece(ta, ya, tb, yb, 0);
                 }
@@ -392,25 +395,35 @@ impl<F: FnMut(f64) -> f64, P: Fn(f64, f64) -> DVec2> Tracer<'_, F, P> {
         }
     }
 
-    /// A grid interval tested at its thirds, not its midpoint: a curve whose inflection
-    /// sits at the midpoint passes through it and would fool a midpoint test.
-    fn thirds(&mut self, ta: f64, ya: f64, tb: f64, yb: f64, tol: f64) {
+    /// An interval, both ends kept, tested at its thirds rather than its midpoint: a
+    /// curve whose inflection sits at the midpoint passes through it and would fool a
+    /// midpoint test. Accepted as a chord if both thirds are within `tol` of it (or at
+    /// [`MAX_DEPTH`], whatever they miss by — which the estimate then reports); else cut
+    /// in three.
+    fn thirds(&mut self, ta: f64, ya: f64, tb: f64, yb: f64, tol: f64, depth: u32) {
         let t1 = ta + (tb - ta) / 3.0;
         let t2 = tb - (tb - ta) / 3.0;
         let (y1, y2) = (self.eval(t1), self.eval(t2));
-        if self.clip.keeps(y1) && self.clip.keeps(y2) {
+        let kept = self.clip.keeps(y1) && self.clip.keeps(y2);
+        if kept || depth >= MAX_DEPTH {
             let (pa, pb) = ((self.page)(ta, ya), (self.page)(tb, yb));
-            let d1 = distance_to_segment((self.page)(t1, y1), pa, pb);
-            let d2 = distance_to_segment((self.page)(t2, y2), pa, pb);
-            if d1 <= tol && d2 <= tol {
+            let d = |t: f64, y: f64| {
+                if self.clip.keeps(y) {
+                    distance_to_segment((self.page)(t, y), pa, pb)
+                } else {
+                    0.0
+                }
+            };
+            let (d1, d2) = (d(t1, y1), d(t2, y2));
+            if (d1 <= tol && d2 <= tol && kept) || depth >= MAX_DEPTH {
                 self.max_dev = self.max_dev.max(d1).max(d2);
                 self.push(pb);
                 return;
             }
         }
-        self.piece(ta, ya, t1, y1, 1);
-        self.piece(t1, y1, t2, y2, 1);
-        self.piece(t2, y2, tb, yb, 1);
+        self.piece(ta, ya, t1, y1, depth + 1);
+        self.piece(t1, y1, t2, y2, depth + 1);
+        self.piece(t2, y2, tb, yb, depth + 1);
     }
 
     /// One interval at refinement depth `depth`.
@@ -423,29 +436,7 @@ impl<F: FnMut(f64) -> f64, P: Fn(f64, f64) -> DVec2> Tracer<'_, F, P> {
                     self.push(p);
                     return;
                 };
-                let tm = 0.5 * (ta + tb);
-                let ym = self.eval(tm);
-                if self.clip.keeps(ym) {
-                    let (pa, pm, pb) = (
-                        (self.page)(ta, ya),
-                        (self.page)(tm, ym),
-                        (self.page)(tb, yb),
-                    );
-                    let dev = distance_to_segment(pm, pa, pb);
-                    // At the depth cap the chord is taken whatever it misses by, and that
-                    // miss is what the estimate reports.
-                    if dev <= tol || depth >= MAX_DEPTH {
-                        self.max_dev = self.max_dev.max(dev);
-                        self.push(pb);
-                        return;
-                    }
-                } else if depth >= MAX_DEPTH {
-                    let p = (self.page)(tb, yb);
-                    self.push(p);
-                    return;
-                }
-                self.piece(ta, ya, tm, ym, depth + 1);
-                self.piece(tm, ym, tb, yb, depth + 1);
+                self.thirds(ta, ya, tb, yb, tol, depth);
             }
             (true, false) => {
                 let (t, y) = self.edge(ta, ya, tb, yb);
@@ -567,7 +558,7 @@ mod tests {
         let e = check_size(1, 10).unwrap_err().to_string();
         assert!(e.contains("at least 2"), "{e}");
         let e = check_size(1_000_000, 1_000_000).unwrap_err().to_string();
-        assert!(e.contains("40.0 TB"), "{e}");
+        assert!(e.contains("400.0 TB"), "{e}");
         assert!(check_size(usize::MAX, usize::MAX).is_err());
     }
 

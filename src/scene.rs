@@ -103,6 +103,15 @@ pub const A4: Page = Page {
 /// the true curve. Twice a plotter step, a sixth of a fine pen's width.
 pub const DEFAULT_SAMPLING_MM: f64 = 0.05;
 
+/// The largest page side, millimetres (10 m): beyond it tolerances in mm mean nothing.
+pub const MAX_PAGE_MM: f64 = 10_000.0;
+
+/// The finest sampling tolerance accepted, millimetres (0.1 µm): finer only costs memory.
+pub const MIN_SAMPLING_MM: f64 = 1e-4;
+
+/// The most points a line may be sampled at with `--samples`.
+pub const MAX_LINE_POINTS: usize = 100_000;
+
 /// The most occluder lines put between two grid lines in [`Occlusion::Surface`].
 pub const MAX_OCCLUDER_REFINE: usize = 8;
 
@@ -165,6 +174,12 @@ impl Scene {
                 ),
             ));
         }
+        if width > MAX_PAGE_MM || height > MAX_PAGE_MM {
+            return Err(Error::setting(
+                "--page",
+                format!("{width} x {height} mm is larger than the {MAX_PAGE_MM} mm a side this tool plots"),
+            ));
+        }
         if !(self.pen_width.is_finite() && self.pen_width > 0.0) {
             return Err(Error::setting(
                 "--pen-width",
@@ -178,14 +193,22 @@ impl Scene {
             ));
         }
         match self.refine {
-            Refine::Adaptive(t) if !(t.is_finite() && t > 0.0) => {
+            Refine::Adaptive(t) if !(t.is_finite() && t >= MIN_SAMPLING_MM) => {
                 return Err(Error::setting(
                     "--tolerance",
-                    "must be a positive number of mm",
+                    format!("must be at least {MIN_SAMPLING_MM} mm, got {t}"),
                 ));
             }
             Refine::Uniform(0) => {
                 return Err(Error::setting("--samples", "must be at least 2"));
+            }
+            Refine::Uniform(n)
+                if n.saturating_mul(self.grid.0.max(self.grid.1)) > MAX_LINE_POINTS =>
+            {
+                return Err(Error::setting(
+                    "--samples",
+                    format!("more than {MAX_LINE_POINTS} points per line"),
+                ));
             }
             _ => {}
         }
@@ -205,6 +228,12 @@ pub fn check_range(what: &str, (lo, hi): (f64, f64)) -> Result<()> {
         return Err(Error::setting(
             what,
             format!("the minimum must be less than the maximum, got {lo}:{hi}"),
+        ));
+    }
+    if !(1.0 / (0.5 * hi - 0.5 * lo)).is_finite() {
+        return Err(Error::setting(
+            what,
+            format!("the range {lo}:{hi} is too narrow to scale (its width is below 1e-307)"),
         ));
     }
     Ok(())

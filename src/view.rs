@@ -105,6 +105,9 @@ impl Scaling {
         let (xc, hx) = half(x.0, x.1);
         let (zc, hz) = half(z.0, z.1);
         let (yc, hy) = half(y.0, y.1);
+        // A y extent so small that its reciprocal overflows (subnormal values) cannot be
+        // mapped to millimetres by any f64 matrix: it is drawn flat, like a constant.
+        let hy = if (height / hy).is_finite() { hy } else { 0.0 };
         Scaling {
             xc,
             hx,
