@@ -290,10 +290,14 @@ pub fn parse_range(s: &str) -> Result<(f64, f64), String> {
         .ok_or_else(|| format!("expected MIN:MAX, got `{s}`"))?;
     let (lo, hi) = (number(a, "MIN")?, number(b, "MAX")?);
     if lo > hi {
-        return Err(format!("the range {lo}:{hi} is reversed; write {hi}:{lo}"));
+        let (l, h) = (horizon::error::num(lo), horizon::error::num(hi));
+        return Err(format!("the range {l}:{h} is reversed; write {h}:{l}"));
     }
     if lo == hi {
-        return Err(format!("the range {lo}:{hi} has zero width"));
+        return Err(format!(
+            "the range {} has zero width",
+            horizon::error::num(lo) + ":" + &horizon::error::num(hi)
+        ));
     }
     Ok((lo, hi))
 }

@@ -71,6 +71,16 @@ impl fmt::Display for ExprDisplay<'_> {
     }
 }
 
+/// A number as messages show it: as typed for everyday magnitudes, in scientific notation
+/// for very large or very small ones (so 1e-310 is not 310 zeros).
+pub fn num(v: f64) -> String {
+    if v == 0.0 || !v.is_finite() || (1e-4..1e9).contains(&v.abs()) {
+        format!("{v}")
+    } else {
+        format!("{v:e}")
+    }
+}
+
 /// The library's result type.
 pub type Result<T, E = Error> = std::result::Result<T, E>;
 

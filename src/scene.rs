@@ -19,7 +19,7 @@
 use glam::DVec2;
 
 use crate::drawing::{Drawing, Family, Page, Path};
-use crate::error::{Error, Result};
+use crate::error::{num, Error, Result};
 use crate::expr::Expression;
 use crate::grid::{self, Clip, Grid, Refine};
 use crate::horizon::{Anchor, Horizon, PieceBuf, DEFAULT_TOLERANCE_MM, JOIN_MM};
@@ -177,7 +177,11 @@ impl Scene {
         if width > MAX_PAGE_MM || height > MAX_PAGE_MM {
             return Err(Error::setting(
                 "--page",
-                format!("{width} x {height} mm is larger than the {MAX_PAGE_MM} mm a side this tool plots"),
+                format!(
+                    "{} x {} mm is larger than the {MAX_PAGE_MM} mm a side this tool plots",
+                    num(width),
+                    num(height)
+                ),
             ));
         }
         if !(self.pen_width.is_finite() && self.pen_width > 0.0) {
@@ -196,7 +200,7 @@ impl Scene {
             Refine::Adaptive(t) if !(t.is_finite() && t >= MIN_SAMPLING_MM) => {
                 return Err(Error::setting(
                     "--tolerance",
-                    format!("must be at least {MIN_SAMPLING_MM} mm, got {t}"),
+                    format!("must be at least {MIN_SAMPLING_MM} mm, got {}", num(t)),
                 ));
             }
             Refine::Uniform(0) => {
@@ -227,13 +231,21 @@ pub fn check_range(what: &str, (lo, hi): (f64, f64)) -> Result<()> {
     if lo >= hi {
         return Err(Error::setting(
             what,
-            format!("the minimum must be less than the maximum, got {lo}:{hi}"),
+            format!(
+                "the minimum must be less than the maximum, got {}:{}",
+                num(lo),
+                num(hi)
+            ),
         ));
     }
     if !(1.0 / (0.5 * hi - 0.5 * lo)).is_finite() {
         return Err(Error::setting(
             what,
-            format!("the range {lo}:{hi} is too narrow to scale (its width is below 1e-307)"),
+            format!(
+                "the range {}:{} is too narrow to scale (its width is below 1e-307)",
+                num(lo),
+                num(hi)
+            ),
         ));
     }
     Ok(())
