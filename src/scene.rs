@@ -310,9 +310,9 @@ fn refined(g: &[f64], r: usize) -> Positions {
     out
 }
 
-/// The chord sag, page mm, of lines across grid intervals along one axis: from the 99th
-/// percentile of the page second differences of the samples along that axis
-/// (sag ≈ |Δ²|/8).
+/// The chord sag, page mm, of lines across grid intervals along one axis: from the largest
+/// page second difference of the samples along that axis (sag ≈ |Δ²|/8); the occluder
+/// count it sets is capped by [`MAX_OCCLUDER_REFINE`] anyway, so a pole cannot blow it up.
 fn sag(page: &[DVec2], nx: usize, nz: usize, along_x: bool) -> f64 {
     let mut sags: Vec<f64> = Vec::new();
     let at = |i: usize, j: usize| page[j * nx + i];
@@ -338,8 +338,7 @@ fn sag(page: &[DVec2], nx: usize, nz: usize, along_x: bool) -> f64 {
     if sags.is_empty() {
         return 0.0;
     }
-    let k = ((sags.len() - 1) as f64 * 0.99).round() as usize;
-    *sags.select_nth_unstable_by(k, f64::total_cmp).1
+    sags.iter().copied().fold(0.0, f64::max)
 }
 
 /// How many occluder intervals a grid interval needs so that a sag of `sag` mm falls
