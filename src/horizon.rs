@@ -1160,7 +1160,12 @@ fn anchor_value(anchor: &[DVec2], x: f64) -> Option<f64> {
     if anchor.len() < 2 || x < anchor[0].x || x > anchor[anchor.len() - 1].x {
         return None;
     }
-    let j = anchor.partition_point(|p| p.x < x).max(1);
+    let j = anchor.partition_point(|p| p.x < x);
+    // At a vertex the vertex itself answers: the segment before it may be a break.
+    if j < anchor.len() && anchor[j].x == x && anchor[j].y.is_finite() {
+        return Some(anchor[j].y);
+    }
+    let j = j.max(1);
     let (p, q) = (anchor[j - 1], anchor[j]);
     let y = lerp(p.x, q.x, p.y, q.y, x);
     (p.y.is_finite() && q.y.is_finite()).then_some(y)
