@@ -492,37 +492,31 @@ impl<F: FnMut(f64) -> f64, P: Fn(f64, f64) -> DVec2> Tracer<'_, F, P> {
 /// without evaluating f inside it.
 pub const PREDICTED_FRACTION: f64 = 0.25;
 
-/// The chord sag, page mm, that the page points of the samples around an interval
-/// predict for it: an eighth of the larger second difference at its two ends (the sag of
-/// a parabola through three equally spaced points). `pts` are the page points of the
-/// samples along a line, NaN where undefined; returns one value per interval, infinite
-/// where a second difference is not available.
-pub fn predicted_sag(pts: &[DVec2]) -> Vec<f64> {
-    let n = pts.len();
+/// The chord sag, page mm, that the samples around interval (i, i + 1) of a line predict
+/// for it: an eighth of the larger second difference of their page points at the
+/// interval's two ends (the sag of a parabola through three equally spaced points). At the
+/// ends of the line only one side is known and used. `page(t)` is the page point of the
+/// line's sample t of `n` (NaN where undefined); infinite where no prediction is possible.
+pub fn predicted_sag(page: impl Fn(usize) -> DVec2, n: usize, i: usize) -> f64 {
     let second = |i: usize| -> f64 {
         if i == 0 || i + 1 >= n {
             return f64::INFINITY;
         }
-        let d = pts[i - 1] - 2.0 * pts[i] + pts[i + 1];
+        let d = page(i - 1) - 2.0 * page(i) + page(i + 1);
         if d.is_finite() {
             d.length()
         } else {
             f64::INFINITY
         }
     };
-    (0..n.saturating_sub(1))
-        .map(|i| {
-            let (a, b) = (second(i), second(i + 1));
-            // At the ends of a line only one side is known: use it.
-            let m = match (a.is_finite(), b.is_finite()) {
-                (true, true) => a.max(b),
-                (true, false) if i + 2 >= n => a,
-                (false, true) if i == 0 => b,
-                _ => f64::INFINITY,
-            };
-            m / 8.0
-        })
-        .collect()
+    let (a, b) = (second(i), second(i + 1));
+    let m = match (a.is_finite(), b.is_finite()) {
+        (true, true) => a.max(b),
+        (true, false) if i + 2 >= n => a,
+        (false, true) if i == 0 => b,
+        _ => f64::INFINITY,
+    };
+    m / 8.0
 }
 
 /// Distance from `p` to the segment from `a` to `b`.

@@ -576,29 +576,7 @@ impl Lines3<'_> {
                 Family::Z => proj.to_page(c, y, along[t].0),
             }
         };
-        // The chord sag the samples around interval (i, i + 1) predict (see
-        // `grid::predicted_sag`), from the whole line's samples.
-        let second = |i: usize| -> f64 {
-            if i == 0 || i + 1 >= n {
-                return f64::INFINITY;
-            }
-            let d = page_at(i - 1) - 2.0 * page_at(i) + page_at(i + 1);
-            if d.is_finite() {
-                d.length()
-            } else {
-                f64::INFINITY
-            }
-        };
-        let bend = |i: usize| -> f64 {
-            let (a, b) = (second(i), second(i + 1));
-            let m = match (a.is_finite(), b.is_finite()) {
-                (true, true) => a.max(b),
-                (true, false) if i + 2 >= n => a,
-                (false, true) if i == 0 => b,
-                _ => f64::INFINITY,
-            };
-            m / 8.0
-        };
+        let bend = |i: usize| grid::predicted_sag(page_at, n, i);
         let adaptive = matches!(self.scene.refine, Refine::Adaptive(_));
         let steps = |i: usize| if t0 <= t1 { t0 + i } else { t0 - i };
         let count = t0.abs_diff(t1);
