@@ -26,7 +26,11 @@
 //! exact crossing, provided that somewhere it gets farther than [`Horizon::tolerance`] from
 //! the silhouette (measured perpendicular to the band's bound). So a line that coincides
 //! with the silhouette (a tie) is not drawn a second time, while a line that rises out of
-//! the silhouette is drawn right from the point where it crosses it.
+//! the silhouette is drawn right from the point where it crosses it. A stretch that stays
+//! within the tolerance while running parallel to the bound it is near (slopes within
+//! [`TIE_SLOPE`]) is a tie even inside a piece that is seen elsewhere: it is left out, so
+//! that which side of the bound rounding puts it on never decides whether it is inked
+//! twice.
 //!
 //! Lines that are vertical on the page (an edge-on family) are handled exactly: a vertical
 //! run is tested against the silhouette at its X and against its own earlier points (in
