@@ -1919,7 +1919,7 @@ fn a_hidden_sliver_narrower_than_the_join_distance_may_be_drawn_over() {
 }
 
 // ---------------------------------------------------------------------------------------
-// Engine behaviours that differ from the documented rule, each as a minimal failing test.
+// The tie rule (module doc of `horizon`), where it cuts pieces that are seen elsewhere.
 
 /// A stretch that stays within the tolerance of the silhouette while running parallel
 /// to the bound it is near (slopes within `TIE_SLOPE`) is a tie and is never drawn, even
