@@ -1,0 +1,263 @@
+//! The fuzzers' findings as direct calls of the public API, each asserting what should
+//! happen: these fail until the issue is fixed (see `regressions/*/README.md`).
+
+use glam::DVec2;
+use horizon::expr::Expression;
+use horizon::grid::Refine;
+use horizon::horizon::{Horizon, PieceBuf};
+use horizon::view::View;
+use horizon::{plot, Lines, Occlusion, Page, Scene};
+
+fn pts(p: &[(f64, f64)]) -> Vec<DVec2> {
+    p.iter().map(|&(x, y)| DVec2::new(x, y)).collect()
+}
+
+/// regressions/expr/meval-signed-zero-max
+#[test]
+fn eval_matches_meval_on_signed_zero_ties() {
+    let src = "max(x,0,x^z,-2)";
+    let ours = Expression::parse(src)
+        .unwrap()
+        .eval(f64::NEG_INFINITY, -1.0);
+    let meval = src.parse::<meval::Expr>().unwrap().bind2("x", "z").unwrap();
+    let theirs = meval(f64::NEG_INFINITY, -1.0);
+    assert_eq!(
+        ours.to_bits(),
+        theirs.to_bits(),
+        "ours {ours:?}, meval {theirs:?}"
+    );
+}
+
+/// regressions/expr/eval-row-signed-zero-max
+#[test]
+fn eval_row_matches_eval_on_signed_zero_ties() {
+    let e = Expression::parse("max(x,0,x^z,0,z)").unwrap();
+    let mut row = Vec::new();
+    e.eval_row(&[f64::NEG_INFINITY], -1.0, &mut row);
+    let one = e.eval(f64::NEG_INFINITY, -1.0);
+    assert_eq!(
+        one.to_bits(),
+        row[0].to_bits(),
+        "eval {one:?}, eval_row {:?}",
+        row[0]
+    );
+}
+
+/// Failed at 00eeda2, passes at 28b309a; kept as a guard.
+/// regressions/plot/projection-subnormal-y-extent
+#[test]
+fn projection_finite_for_subnormal_y_extent() {
+    for src in ["1e-320*x", "1e-308/(x^2+z^2+1.75)"] {
+        let drawing = plot(&Scene::new(Expression::parse(src).unwrap())).unwrap();
+        assert!(
+            drawing.projection.iter().flatten().all(|v| v.is_finite()),
+            "{src}: {:?}",
+            drawing.projection
+        );
+    }
+}
+
+/// regressions/plot/projection-huge-height
+#[test]
+fn huge_height_is_an_error_or_a_finite_drawing() {
+    // Amplitude above 1: height * y overflows (sin(x)*cos(z) alone stays finite).
+    let mut scene = Scene::new(Expression::parse("9.375*sin(x)*cos(z)").unwrap());
+    scene.height = f64::MAX;
+    if let Ok(drawing) = plot(&scene) {
+        assert!(
+            drawing.projection.iter().flatten().all(|v| v.is_finite()),
+            "{} paths, projection {:?}",
+            drawing.paths.len(),
+            drawing.projection
+        );
+    }
+}
+
+/// Failed at 00eeda2, passes at 28b309a; kept as a guard.
+#[test]
+fn retrace_within_rounding_is_not_drawn_twice_small() {
+    let pieces = Horizon::new(0.01).process(
+        &pts(&[(0.0, 0.0), (10.0, 0.0), (0.0, 1e-14), (-1.0, -1.0)]),
+        None,
+    );
+    let drawn: f64 = pieces
+        .iter()
+        .flat_map(|p| p.windows(2))
+        .map(|w| w[0].distance(w[1]))
+        .sum();
+    // The line (0,0) -> (10,0), the way back (hidden: it lies 1e-14 mm above), (0,0) -> (-1,-1).
+    assert!(
+        drawn < 10.0 + 2f64.sqrt() + 1e-9,
+        "drawn {drawn} mm: {pieces:?}"
+    );
+}
+
+/// regressions/plot/off-page-by-rounding (found at 28b309a)
+#[test]
+fn points_stay_on_the_page_with_no_margin() {
+    let mut s = Scene::new(Expression::parse("-2.5*atan2(z, x)").unwrap());
+    s.x_range = (-1.5, 1.75);
+    s.z_range = (-2.75, 2.125);
+    s.y_range = Some((-3.5, -2.125));
+    s.grid = (3, 3);
+    s.lines = Lines::X;
+    s.occlusion = Occlusion::Surface;
+    s.refine = Refine::Uniform(2);
+    s.view = View::new(-334.0, 1.625).unwrap();
+    s.page = Page {
+        width: 29.0,
+        height: 1.0,
+    };
+    s.margin = 0.0;
+    let d = plot(&s).unwrap();
+    let off: Vec<_> = d
+        .paths
+        .iter()
+        .flat_map(|p| &p.points)
+        .filter(|p| !(0.0..=29.0).contains(&p.x) || !(0.0..=1.0).contains(&p.y))
+        .collect();
+    assert!(off.is_empty(), "off the page: {off:?}"); // [(-1.7763568394002505e-15, 0.694...)]
+}
+
+/// regressions/engine/retrace-within-rounding
+#[test]
+fn retrace_within_rounding_is_not_drawn_twice() {
+    let line = pts(&[
+        (-1.0, -7.6000000000000005),
+        (-4.6000000000000005, -7.6000000000000005),
+        (8.4, -7.600000000000003),
+        (8.4, -7.6000000000000005),
+        (-4.6000000000000005, -7.6000000000000005),
+        (0.0, 0.0),
+    ]);
+    // Tolerance 0 (allowed by Scene::validate); with 0.01 the way back is not drawn.
+    let pieces = Horizon::new(0.0).process(&line, None);
+    let drawn: f64 = pieces
+        .iter()
+        .flat_map(|p| p.windows(2))
+        .map(|w| w[0].distance(w[1]))
+        .sum();
+    // Everything once: 3.6 + 13 (the nearly flat stretch) + the last segment; the way
+    // back from 8.4 to -4.6 lies within 3e-15 mm of the way there.
+    let once = 3.6 + 13.0 + line[4].distance(line[5]);
+    assert!(
+        drawn < once + 1e-6,
+        "drawn {drawn} mm, {once} mm once: {pieces:?}"
+    );
+}
+
+/// regressions/engine/README.md, hidden vertical retrace
+#[test]
+fn vertical_retrace_is_not_reported_hidden() {
+    let line = pts(&[(0.0, 0.0), (0.0, -1.0), (0.0, 0.0)]);
+    let (mut out, mut hidden) = (PieceBuf::default(), PieceBuf::default());
+    Horizon::new(0.01).process_into(&line, &[], &mut out, Some(&mut hidden));
+    // The way back coincides with the way there: a tie, neither visible nor hidden, as
+    // for the horizontal [(0,0), (10,0), (0,0)].
+    let flat = pts(&[(0.0, 0.0), (10.0, 0.0), (0.0, 0.0)]);
+    let (mut out2, mut hidden2) = (PieceBuf::default(), PieceBuf::default());
+    Horizon::new(0.01).process_into(&flat, &[], &mut out2, Some(&mut hidden2));
+    assert!(hidden2.starts.is_empty());
+    assert!(
+        hidden.starts.is_empty(),
+        "hidden: {:?} {:?}",
+        hidden.pieces().collect::<Vec<_>>(),
+        hidden.kinds
+    );
+}
+
+/// regressions/engine/hidden-vertical-retrace
+#[test]
+fn hidden_pieces_repeat_no_point() {
+    let x = 1e12;
+    let line = pts(&[
+        (x, -8.000000000000004),
+        (x, -10.0),
+        (x, -8.0),
+        (x, -8.000000000000004),
+    ]);
+    let (mut out, mut hidden) = (PieceBuf::default(), PieceBuf::default());
+    Horizon::new(0.01).process_into(&line, &[], &mut out, Some(&mut hidden));
+    for p in out.pieces().chain(hidden.pieces()) {
+        assert!(
+            p.windows(2).all(|w| w[0] != w[1]),
+            "repeated point in {p:?}"
+        );
+    }
+}
+
+/// regressions/engine/README.md, silhouette blow-up
+#[test]
+fn silhouette_stays_within_its_combinatorial_bound() {
+    const B: f64 = 1e12;
+    let lines: [&[(f64, f64)]; 9] = [
+        &[
+            (-6.7, -9.700000000000001),
+            (-10.0, 0.0),
+            (-10.0, -B),
+            (-6.7, -6.7),
+            (-6.800000000000001, -B),
+        ],
+        &[
+            (0.0, -B),
+            (-9.5, -9.700000000000001),
+            (-6.7, -10.0),
+            (-6.800000000000001, -B),
+        ],
+        &[
+            (-6.7, -10.700000000000001),
+            (-10.0, 0.0),
+            (-6.7, -7.7),
+            (-6.7, -11.0),
+            (-6.800000000000001, -B),
+        ],
+        &[(-6.7, -6.7), (-10.0, -B), (-6.7, -6.7)],
+        &[
+            (-10.0, -B),
+            (-6.7, -6.7),
+            (-6.7, -10.0),
+            (-6.800000000000001, -B),
+        ],
+        &[
+            (-6.7, -6.7),
+            (-10.0, -B),
+            (-6.7, -6.7),
+            (-6.800000000000001, -B),
+        ],
+        &[(-10.0, 0.0), (-6.7, -11.0), (-6.800000000000001, -B)],
+        &[
+            (0.0, 0.0),
+            (-10.0, 0.0),
+            (-6.7, -6.7),
+            (-10.0, -B),
+            (-6.7, -6.7),
+            (-6.7, -10.0),
+            (-10.0, -B),
+            (-6.7, -6.7),
+        ],
+        &[
+            (0.0, 0.0),
+            (-10.0, 0.0),
+            (0.0, 1.0),
+            (-6.7, -6.7),
+            (-10.0, -B),
+            (-6.7, -6.7),
+            (-6.7, -10.0),
+            (-10.0, -B),
+            (-6.7, -6.7),
+        ],
+    ];
+    let mut engine = Horizon::new(0.01);
+    let mut sizes = Vec::new();
+    for l in lines {
+        engine.process(&pts(l), None);
+        sizes.push(engine.breakpoints());
+    }
+    // 36 segments: at most 36^2/2 crossings and 2*(36 + 9) vertex breakpoints, so fewer
+    // than 36 * (36^2 + 2*36 + 2*9 + 2) band records.
+    let bound = 36 * (36 * 36 + 2 * 36 + 2 * 9 + 2);
+    assert!(
+        engine.breakpoints() <= bound,
+        "band records after each line: {sizes:?}"
+    );
+}
