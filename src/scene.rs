@@ -109,6 +109,14 @@ pub const MAX_PAGE_MM: f64 = 10_000.0;
 /// The finest sampling tolerance accepted, millimetres (0.1 µm): finer only costs memory.
 pub const MIN_SAMPLING_MM: f64 = 1e-4;
 
+/// The smallest visibility tolerance, millimetres: below the rounding of page
+/// coordinates a tie could no longer be told from a line (a line that goes back over
+/// itself would be inked twice).
+pub const MIN_VISIBILITY_MM: f64 = 1e-6;
+
+/// The tallest box `--height` may ask for, relative to its half-width.
+pub const MAX_HEIGHT: f64 = 1000.0;
+
 /// The most points a line may be sampled at with `--samples`.
 pub const MAX_LINE_POINTS: usize = 100_000;
 
@@ -190,10 +198,10 @@ impl Scene {
                 "must be a positive number of mm",
             ));
         }
-        if !(self.tolerance.is_finite() && self.tolerance >= 0.0) {
+        if !(self.tolerance.is_finite() && self.tolerance >= MIN_VISIBILITY_MM) {
             return Err(Error::setting(
                 "tolerance",
-                "must be a non-negative number of mm",
+                "must be at least 1e-6 mm (MIN_VISIBILITY_MM)",
             ));
         }
         match self.refine {
@@ -216,8 +224,11 @@ impl Scene {
             }
             _ => {}
         }
-        if !(self.height.is_finite() && self.height >= 0.0) {
-            return Err(Error::setting("--height", "must be a non-negative number"));
+        if !(self.height.is_finite() && (0.0..=MAX_HEIGHT).contains(&self.height)) {
+            return Err(Error::setting(
+                "--height",
+                format!("must be a non-negative number, at most {MAX_HEIGHT}"),
+            ));
         }
         Ok(())
     }
@@ -496,7 +507,11 @@ fn refit(items: &mut [Item], proj: Projection, page: Page, margin: f64) -> Proje
         margin + 0.5 * (aw - k * size.x),
         margin + 0.5 * (ah - k * size.y),
     );
-    let map = |p: DVec2| new_lo + (p - lo) * k;
+    // Rounding may put a point a few ulps past the page edge when the margin is 0.
+    let map = |p: DVec2| {
+        let q = new_lo + (p - lo) * k;
+        DVec2::new(q.x.clamp(0.0, page.width), q.y.clamp(0.0, page.height))
+    };
     for item in items.iter_mut() {
         for p in item.points.iter_mut() {
             if p.is_finite() {
