@@ -14,7 +14,7 @@
 //! `cargo bench --bench stages -- hidden_line`. See `docs/performance.md`.
 //!
 //! With `HORIZON_BENCH_CPU=1` every routine is measured in CPU time of the process (all
-//! its threads, `CLOCK_PROCESS_CPUTIME_ID`, 64-bit Linux only) instead of wall time, and
+//! its threads, from /proc/self/stat in 10 ms ticks, Linux only) instead of wall time, and
 //! the groups are named `cpu-…`: on a shared, loaded machine that is what the code costs,
 //! while wall time also counts the time other processes held the cores. Sampling and
 //! preparing run on every core (rayon), so their CPU time is the sum over the threads.
@@ -213,34 +213,16 @@ fn main() {
 /// CPU time of the whole process (every thread, exited ones included), nanoseconds.
 struct ProcessCpu;
 
-#[cfg(all(target_os = "linux", target_pointer_width = "64"))]
+/// From /proc/self/stat (user + system time of every thread, in clock ticks of 10 ms on
+/// Linux): coarse, but safe code; criterion's long measurement windows average it out.
 fn process_cpu_ns() -> u64 {
-    // clock_gettime(CLOCK_PROCESS_CPUTIME_ID) from the C library that std links anyway:
-    // exact to the nanosecond, unlike /proc/self/stat (clock ticks) or
-    // /proc/self/task/*/schedstat (brought up to date only at scheduler events).
-    #[repr(C)]
-    struct Timespec {
-        tv_sec: i64,
-        tv_nsec: i64,
-    }
-    extern "C" {
-        fn clock_gettime(clock: i32, tp: *mut Timespec) -> i32;
-    }
-    const CLOCK_PROCESS_CPUTIME_ID: i32 = 2;
-    let mut ts = Timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: on 64-bit Linux `struct timespec` is two 64-bit integers and the clock id is
-    // valid; the pointer is to a live, writable local.
-    let rc = unsafe { clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &mut ts) };
-    assert_eq!(rc, 0, "clock_gettime(CLOCK_PROCESS_CPUTIME_ID) failed");
-    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
-}
-
-#[cfg(not(all(target_os = "linux", target_pointer_width = "64")))]
-fn process_cpu_ns() -> u64 {
-    panic!("HORIZON_BENCH_CPU=1 is implemented for 64-bit Linux only")
+    let stat = std::fs::read_to_string("/proc/self/stat")
+        .expect("HORIZON_BENCH_CPU=1 needs /proc/self/stat (Linux)");
+    // Fields after the parenthesised command name; utime and stime are the 14th and 15th.
+    let rest = &stat[stat.rfind(')').expect("stat format") + 2..];
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let ticks: u64 = f[11].parse::<u64>().unwrap_or(0) + f[12].parse::<u64>().unwrap_or(0);
+    ticks * 10_000_000
 }
 
 impl Measurement for ProcessCpu {

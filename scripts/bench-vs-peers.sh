@@ -2,7 +2,7 @@
 # bench-vs-peers.sh: horizon against PLplot's plmesh and gnuplot's hidden3d, same
 # functions, grids and view, whole-process wall time and peak RSS, one run.
 #
-#   scripts/bench-vs-peers.sh                      # everything (about 15-25 minutes)
+#   scripts/bench-vs-peers.sh                      # everything (6-8 minutes on 2 cores)
 #   GRIDS="100 400 1000" FUNCS=smooth scripts/bench-vs-peers.sh
 #
 # What is timed (each as a whole process, one at a time, output to a temporary dir):
@@ -18,13 +18,14 @@
 #
 # Wall time is the median of RUNS runs (default 3) when the first run takes less than
 # CHEAP seconds (default 5), else that single run; it is measured around the process
-# with nanosecond clock reads, and peak RSS with `/usr/bin/time -f '%e %M'`. A run that
-# exceeds its timeout is shown as ">T".
+# with nanosecond clock reads; peak RSS and CPU time (user + system) of the same run come
+# from `/usr/bin/time -f '%e %M %U %S'`. A gnuplot run that exceeds its timeout is shown
+# as ">T".
 #
 # Environment knobs (defaults in brackets):
 #   GRIDS [100 200 400 1000 2000]   FUNCS [smooth stiff pole]   RUNS [3]   CHEAP [5]
 #   GNUPLOT_MAX [400]  GNUPLOT_TIMEOUT [300]  TIMEOUT [300] (horizon and PLplot)
-#   PLPLOT_SVG_MAX [2000]  (PLplot's SVG is about 440 MB at 1000^2, 1.7 GB at 2000^2)
+#   PLPLOT_SVG_MAX [2000]  (PLplot's SVG is about 440 MB at 1000^2, gigabytes at 2000^2)
 #   NO_INSTALL=1 (never run apt-get)  RESULTS=FILE (also write the raw TSV there)
 #   TABLE=FILE (only print the table of a TSV written with RESULTS, and exit)
 #

@@ -118,9 +118,9 @@ int main(int argc, char **argv)
     pladv(0);
     plvpor(0.0, 1.0, 0.0, 1.0);
     plwind(-1.0, 1.0, -1.0, 1.0);
-    /* The box: x and z from -1 to 1 (basex = basey = 2 world widths... here 1.2 so the
-     * projected box fits the window), height 0.5 of the half-width, as horizon's
-     * default --height 0.5. */
+    /* The box: x and z span 1.2 window units each, so that the projected box fits the
+     * window, and the height spans 0.6: half the width, as horizon's default
+     * --height 0.5 (y from -0.5 to 0.5 of a box 2 wide). */
     plw3d(1.2, 1.2, 0.6, -3.0, 3.0, -3.0, 3.0, zmin, zmax, 30.0, 30.0);
     plmesh(x, y, (PLFLT_MATRIX) z, (PLINT) n, (PLINT) n, DRAW_LINEXY);
     double t2 = now();
