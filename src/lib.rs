@@ -10,6 +10,7 @@
 //! The library never prints and never exits; every failure is an [`Error`].
 #![forbid(unsafe_code)]
 
+pub mod contour;
 pub mod drawing;
 pub mod error;
 pub mod expr;

@@ -18,6 +18,7 @@
 
 use glam::DVec2;
 
+use crate::contour::Facing;
 use crate::drawing::{Drawing, Family, Page, Path};
 use crate::error::{num, Error, Result};
 use crate::expr::Expression;
@@ -839,8 +840,19 @@ pub fn plot_with_stats(scene: &Scene) -> Result<(Drawing, Stats)> {
     let t0 = std::time::Instant::now();
     let prepared = prepare(scene)?;
     let t1 = std::time::Instant::now();
-    let (paths, mut stats) =
+    let (mut paths, mut stats) =
         remove_hidden_with(&prepared.items, scene.tolerance, scene.want_hidden);
+    let ranges = (scene.x_range, scene.z_range);
+    if let Some(f) = Facing::new(
+        &scene.expression,
+        prepared.projection,
+        ranges,
+        prepared.clip,
+    ) {
+        f.fix(&mut paths, scene.tolerance);
+        stats.segments_drawn = paths.iter().map(|p| p.points.len() - 1).sum();
+        stats.drawn_length = paths.iter().map(|p| length(&p.points)).sum();
+    }
     stats.sample_seconds = (t1 - t0).as_secs_f64();
     stats.hidden_seconds = t1.elapsed().as_secs_f64();
     stats.evaluations = prepared.evaluations;

@@ -884,19 +884,19 @@ fn across_contour(i: usize) {
 }
 
 #[test]
-#[ignore = "known limitation (issue 4): where a line ends on a fold of the surface it runs tangent to the silhouette, so an error of 0.01-0.06 mm across the contour becomes up to 1.3 mm along the line"]
+#[ignore = "known limitation (issue 4): nothing is wrongly drawn since runs are cut at folds (src/contour.rs), but runs that stop short of a fold are left out by up to 0.36 mm along the line"]
 fn gaussian_bump_is_drawn_as_the_true_surface_shows_it() {
     strict(0);
 }
 
 #[test]
-#[ignore = "known limitation (issue 4): line ends on folds, up to 3.7 mm along the line for 0.06 mm across the contour"]
+#[ignore = "known limitation (issue 4): near-grazing edges of the domain: drawn up to 1.9 mm along the line (3.7 mm before src/contour.rs) for 0.064 mm across the contour"]
 fn wave_is_drawn_as_the_true_surface_shows_it() {
     strict(1);
 }
 
 #[test]
-#[ignore = "known limitation (issue 4): line ends on folds, 0.42 mm along the line"]
+#[ignore = "known limitation (issue 4): runs that stop short of a fold: left out by up to 0.18 mm along the line (one point drawn 0.06 mm off)"]
 fn steep_step_is_drawn_as_the_true_surface_shows_it() {
     strict(2);
 }
