@@ -444,6 +444,19 @@ pub fn prepare(scene: &Scene) -> Result<Prepared> {
             pz.iter().map(|p| p.0).collect(),
         )
     };
+    let lattice_page = if rx == 1 && rz == 1 {
+        page
+    } else {
+        use rayon::prelude::*;
+        let nxl = px.len();
+        let mut out = vec![DVec2::ZERO; nxl * pz.len()];
+        out.par_chunks_mut(nxl).enumerate().for_each(|(j, row)| {
+            for (i, p) in row.iter_mut().enumerate() {
+                *p = projection.to_page(px[i].0, kept(lattice.y(i, j)), pz[j].0);
+            }
+        });
+        out
+    };
     let lines = Lines3 {
         scene,
         proj: &projection,
@@ -451,6 +464,7 @@ pub fn prepare(scene: &Scene) -> Result<Prepared> {
         lattice: &lattice,
         px: &px,
         pz: &pz,
+        page: lattice_page,
         max_dev: std::sync::atomic::AtomicU64::new(0),
     };
     let (mut items, evals) = match (scene.occlusion, scene.lines) {
@@ -538,6 +552,8 @@ struct Lines3<'a> {
     /// Lattice positions along x and along z.
     px: &'a Positions,
     pz: &'a Positions,
+    /// Page points of the lattice (clipped values NaN), row by row (z), as the lattice.
+    page: Vec<DVec2>,
     /// The largest sampling error found while tracing, page mm, as f64 bits (tracing runs
     /// on several threads; non-negative f64s order like their bits).
     max_dev: std::sync::atomic::AtomicU64,
@@ -584,13 +600,9 @@ impl Lines3<'_> {
             out: &mut out,
         };
         let n = along.len();
-        let page_at = |t: usize| {
-            let y = self.value(f, k, t);
-            let y = if self.clip.keeps(y) { y } else { f64::NAN };
-            match f {
-                Family::X => proj.to_page(along[t].0, y, c),
-                Family::Z => proj.to_page(c, y, along[t].0),
-            }
+        let page_at = |t: usize| match f {
+            Family::X => self.page[k * self.px.len() + t],
+            Family::Z => self.page[t * self.px.len() + k],
         };
         let bend = |i: usize| grid::predicted_sag(page_at, n, i);
         let adaptive = matches!(self.scene.refine, Refine::Adaptive(_));
