@@ -19,6 +19,11 @@
 //! what failed) rather than stopping at the first. A second table, [`absurd_settings`],
 //! runs settings whose cost could explode under a memory and time limit; and
 //! [`output_file_is_atomic`] checks the output file is replaced whole or not at all.
+//!
+//! [`corpus_agrees_with_the_reference`] holds the library's hidden-line removal of every
+//! successful case that it can rebuild as a [`Scene`] against the brute-force reference
+//! of tests/common (the rule of tests/reference.rs), where f is finite at every sample,
+//! and checks that the binary's JSON is exactly what the library draws.
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -27,7 +32,14 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
+use horizon::expr::Expression;
+use horizon::grid::Refine;
+use horizon::scene::{prepare, remove_hidden, Item, Scene, DEFAULT_SAMPLING_MM};
+use horizon::view::View;
+use horizon::{Drawing, Lines, Occlusion, Path as DrawnPath};
 use serde_json::Value;
+
+mod common;
 
 const BIN: &str = env!("CARGO_BIN_EXE_horizon");
 
@@ -1368,6 +1380,289 @@ fn corpus_of_extreme_inputs() {
             .collect();
         panic!("{}\ncommands:\n{commands}", table("corpus", &failures));
     }
+}
+
+// ---------------------------------------------------------------------------------------
+// Agreement with the brute-force reference
+// ---------------------------------------------------------------------------------------
+
+/// Samples per segment of the reference (besides every X where what is covered can
+/// change); tests/reference.rs takes 16 on scenes a hundredth the size of these.
+const REFERENCE_SAMPLES: usize = 8;
+
+/// The most work ([`reference_work`], in segment pairs) a case may cost the reference
+/// for it to be checked. Measured in release on one core: a smooth surface at the default
+/// 40×40 grid with 2×2 occluders costs about 3e9 (a second or two), tanh(50*x) with 8×1
+/// occluders 2e10 (about 7 s); a grid of 1000×2 costs 4e11 (minutes), the stiff cases
+/// with the full 8×8 occluders more.
+const REFERENCE_MAX_WORK: f64 = 3e10;
+
+/// Fewer corpus cases compared than this is a failure: the mapping below lost track of
+/// the command line.
+const REFERENCE_MIN_CASES: usize = 30;
+
+/// The scene the binary builds for `args` (`scene_from` in src/main.rs), or which
+/// argument is not mapped. Every case compared checks the mapping: the binary's JSON
+/// must equal the library's drawing of this scene byte for byte.
+fn scene_of(args: &[String]) -> Result<Scene, String> {
+    let mut scene = Scene::new(Expression::parse(&args[0]).map_err(|e| e.to_string())?);
+    let (mut samples, mut tolerance) = (None, DEFAULT_SAMPLING_MM);
+    let number = |v: &str| v.parse::<f64>().map_err(|e| format!("{v}: {e}"));
+    let pair = |v: &str, sep: char| -> Result<(f64, f64), String> {
+        let (a, b) = v.split_once(sep).ok_or(format!("{v}: no `{sep}`"))?;
+        Ok((number(a)?, number(b)?))
+    };
+    let mut rest = args[1..].iter();
+    while let Some(flag) = rest.next() {
+        let v = rest
+            .next()
+            .ok_or(format!("{flag} without a value"))?
+            .as_str();
+        match flag.as_str() {
+            "--x-range" => scene.x_range = pair(v, ':')?,
+            "--z-range" => scene.z_range = pair(v, ':')?,
+            "--y-range" => scene.y_range = Some(pair(v, ':')?),
+            "--grid" => scene.grid = grid_of(&[flag.clone(), v.to_string()]),
+            "--view" => {
+                let (az, el) = pair(v, ',')?;
+                scene.view = View::new(az, el).map_err(|e| e.to_string())?;
+            }
+            "--lines" => {
+                scene.lines = match v {
+                    "x" => Lines::X,
+                    "z" => Lines::Z,
+                    "both" => Lines::Both,
+                    _ => return Err(format!("--lines {v}")),
+                }
+            }
+            "--occlusion" => {
+                scene.occlusion = match v {
+                    "surface" => Occlusion::Surface,
+                    "lines" => Occlusion::Lines,
+                    _ => return Err(format!("--occlusion {v}")),
+                }
+            }
+            "--tolerance" => tolerance = number(v)?,
+            "--samples" => samples = Some(v.parse::<usize>().map_err(|e| e.to_string())?),
+            other => return Err(format!("`{other}` is not mapped")),
+        }
+    }
+    scene.refine = match samples {
+        // K points per line over the grid intervals along it, as the binary counts them.
+        Some(k) => {
+            let n = match scene.lines {
+                Lines::Z => scene.grid.1,
+                _ => scene.grid.0,
+            };
+            Refine::Uniform((k - 1).div_ceil(n - 1).max(1))
+        }
+        None => Refine::Adaptive(tolerance),
+    };
+    Ok(scene)
+}
+
+/// What became of one case.
+enum Compared {
+    /// Checked: items and points handed to the engine.
+    Yes { items: usize, points: usize },
+    /// Its command line has a setting [`scene_of`] does not map.
+    Unmapped(String),
+    /// Some sample is NaN or cut (a hole, a pole, the y range).
+    NotFinite,
+    /// More than [`REFERENCE_MAX_WORK`].
+    TooBig(f64),
+}
+
+/// `remove_hidden`'s paths as its doc describes them, built from the engine's pieces of
+/// every item: the pieces of drawn items in order, each continuing the last path of its
+/// curve and kind if it starts within `JOIN_MM` of that path's end, and paths shorter
+/// than the tolerance dropped. So the pieces the reference checks are what is drawn.
+fn paths_from(items: &[Item], pieces: &[common::Pieces], tolerance: f64) -> Vec<DrawnPath> {
+    let mut paths: Vec<DrawnPath> = Vec::new();
+    let mut last = std::collections::HashMap::new();
+    for (item, pieces) in items.iter().zip(pieces) {
+        if !item.draw {
+            continue;
+        }
+        for (piece, kind) in pieces {
+            let key = (*kind, item.family, item.line);
+            if let Some(&k) = last.get(&key) {
+                let path: &mut DrawnPath = &mut paths[k];
+                if path.points[path.points.len() - 1].distance(piece[0])
+                    <= horizon::horizon::JOIN_MM
+                {
+                    path.points.extend_from_slice(&piece[1..]);
+                    continue;
+                }
+            }
+            last.insert(key, paths.len());
+            paths.push(DrawnPath {
+                family: item.family,
+                at: item.at,
+                kind: *kind,
+                points: piece.clone(),
+            });
+        }
+    }
+    paths.retain(|p| horizon::scene::length(&p.points) >= tolerance);
+    paths
+}
+
+/// An estimate of the reference's work on `items`: each segment is classified at samples
+/// as many as the earlier segments over its page X, against each of them; so the sum over
+/// segments of the square of the segments that share a column of page X with it
+/// ([`common::reference::BUCKET`] wide, as the reference indexes them).
+fn reference_work(items: &[Item]) -> f64 {
+    let column = |x: f64| (x / common::reference::BUCKET).floor() as i64;
+    let spans = || {
+        items.iter().flat_map(|i| {
+            i.points
+                .windows(2)
+                .map(|w| column(w[0].x.min(w[1].x))..=column(w[0].x.max(w[1].x)))
+        })
+    };
+    let mut count: std::collections::HashMap<i64, f64> = Default::default();
+    for span in spans() {
+        for k in span {
+            *count.entry(k).or_default() += 1.0;
+        }
+    }
+    spans()
+        .map(|span| span.map(|k| count[&k]).sum::<f64>().powi(2))
+        .sum()
+}
+
+/// Rebuilds the case as a scene, checks the library's hidden-line removal against the
+/// reference and the binary's JSON against the library's drawing.
+fn compare_case(c: &Case) -> Result<Compared, String> {
+    let scene = match scene_of(&c.args) {
+        Ok(s) => s,
+        Err(e) => return Ok(Compared::Unmapped(e)),
+    };
+    let prepared = prepare(&scene).map_err(|e| format!("the library fails: {e}"))?;
+    let items = &prepared.items;
+    if items.iter().flat_map(|i| &i.points).any(|p| !p.is_finite()) {
+        return Ok(Compared::NotFinite);
+    }
+    let points: usize = items.iter().map(|i| i.points.len()).sum();
+    let work = reference_work(items);
+    if work > REFERENCE_MAX_WORK {
+        return Ok(Compared::TooBig(work));
+    }
+    let lines: Vec<common::Line> = items
+        .iter()
+        .map(|i| common::Line {
+            points: i.points.clone(),
+            anchors: i.anchors.clone(),
+        })
+        .collect();
+    let pieces = common::run_engine(&lines, scene.tolerance);
+    common::check_pieces(&lines, &pieces, scene.tolerance, REFERENCE_SAMPLES)
+        .map_err(|e| format!("against the reference: {}", e.lines().next().unwrap_or("")))?;
+    let (paths, _) = remove_hidden(items, scene.tolerance);
+    if paths != paths_from(items, &pieces, scene.tolerance) {
+        return Err("remove_hidden's paths are not the engine's pieces joined".into());
+    }
+    let drawing = Drawing {
+        expression: scene.expression.source().to_string(),
+        x_range: [scene.x_range.0, scene.x_range.1],
+        z_range: [scene.z_range.0, scene.z_range.1],
+        projection: prepared.projection.matrix_rows(),
+        page: scene.page,
+        pen_width: scene.pen_width,
+        paths,
+    };
+    let mut want = Vec::new();
+    horizon::output::json::write(&drawing, &mut want).expect("writes to memory");
+    let mut args = c.args.clone();
+    args.extend(["-f".to_string(), "json".to_string()]);
+    let out = run(&args);
+    if out.stdout != want {
+        return Err(format!(
+            "the binary's JSON ({} bytes) is not the library's drawing ({} bytes)",
+            out.stdout.len(),
+            want.len()
+        ));
+    }
+    Ok(Compared::Yes {
+        items: items.len(),
+        points,
+    })
+}
+
+/// Every successful corpus case that maps to a [`Scene`], with f finite at every sample
+/// and small enough for the brute force, agrees with the reference; and the binary draws
+/// exactly what the library draws for it.
+#[test]
+fn corpus_agrees_with_the_reference() {
+    let cases: Vec<Case> = corpus()
+        .into_iter()
+        .filter(|c| matches!(c.expect, Expect::Ok | Expect::OkNote))
+        .collect();
+    // Per case: what became of it, and the seconds it took.
+    type Outcome = (Result<Compared, String>, f64);
+    let results: Vec<Mutex<Option<Outcome>>> = cases.iter().map(|_| Mutex::new(None)).collect();
+    let next = AtomicUsize::new(0);
+    let threads = std::thread::available_parallelism()
+        .map_or(2, |n| n.get())
+        .clamp(2, 8);
+    let t0 = Instant::now();
+    std::thread::scope(|s| {
+        for _ in 0..threads {
+            s.spawn(|| loop {
+                let i = next.fetch_add(1, Ordering::Relaxed);
+                let Some(c) = cases.get(i) else { break };
+                let t = Instant::now();
+                let r = compare_case(c);
+                *results[i].lock().unwrap() = Some((r, t.elapsed().as_secs_f64()));
+            });
+        }
+    });
+    let mut failures = Vec::new();
+    let (mut compared, mut unmapped, mut not_finite, mut too_big) = (0, 0, 0, 0);
+    for (c, r) in cases.iter().zip(results) {
+        let (r, secs) = r.into_inner().unwrap().expect("every case ran");
+        match r {
+            Ok(Compared::Yes { items, points }) => {
+                compared += 1;
+                eprintln!(
+                    "  compared {:40} {items:6} items {points:7} points {secs:6.2} s",
+                    c.name
+                );
+            }
+            Ok(Compared::Unmapped(why)) => {
+                unmapped += 1;
+                eprintln!("  skipped  {:40} unmapped: {why}", c.name);
+            }
+            Ok(Compared::NotFinite) => {
+                not_finite += 1;
+                eprintln!("  skipped  {:40} not finite everywhere", c.name);
+            }
+            Ok(Compared::TooBig(work)) => {
+                too_big += 1;
+                eprintln!("  skipped  {:40} work {work:.1e}", c.name);
+            }
+            Err(what) => failures.push(Failure {
+                case: c.name.to_string(),
+                format: "json",
+                what,
+            }),
+        }
+    }
+    eprintln!(
+        "reference: {compared} of {} Ok cases compared, skipped {unmapped} unmapped, \
+         {not_finite} not finite, {too_big} too big, in {:.1} s",
+        cases.len(),
+        t0.elapsed().as_secs_f64()
+    );
+    if !failures.is_empty() {
+        panic!("{}", table("corpus against the reference", &failures));
+    }
+    assert!(
+        compared >= REFERENCE_MIN_CASES,
+        "only {compared} cases compared with the reference, at least {REFERENCE_MIN_CASES} \
+         expected"
+    );
 }
 
 /// Settings whose cost grows without bound if nothing limits it. Each must end cleanly

@@ -39,7 +39,7 @@
 pub mod reference;
 
 use glam::DVec2;
-use horizon::horizon::{Anchor, Horizon, PieceBuf, JOIN_MM};
+use horizon::horizon::{Anchor, Horizon, Kind, PieceBuf, JOIN_MM};
 use std::fmt::Write as _;
 
 /// A line handed to the engine: page points, and the indices of its anchors (earlier
@@ -52,9 +52,12 @@ pub struct Line {
 
 use reference::{Class, Model, Verdict};
 
+/// The pieces the engine gives one line, each with its kind.
+pub type Pieces = Vec<(Vec<DVec2>, Kind)>;
+
 /// Runs the engine over `lines` exactly as `scene::remove_hidden` does, keeping every
 /// line's pieces.
-pub fn run_engine(lines: &[Line], tol: f64) -> Vec<Vec<Vec<DVec2>>> {
+pub fn run_engine(lines: &[Line], tol: f64) -> Vec<Pieces> {
     let mut engine = Horizon::new(tol);
     let mut anchors: Vec<Option<Option<Anchor>>> = vec![None; lines.len()];
     let mut out = Vec::with_capacity(lines.len());
@@ -72,7 +75,12 @@ pub fn run_engine(lines: &[Line], tol: f64) -> Vec<Vec<Vec<DVec2>>> {
             .collect();
         buf.clear();
         engine.process_into(&line.points, &list, &mut buf, None);
-        out.push(buf.pieces().map(|p| p.to_vec()).collect());
+        out.push(
+            buf.pieces()
+                .zip(buf.kinds.iter().copied())
+                .map(|(p, k)| (p.to_vec(), k))
+                .collect(),
+        );
     }
     out
 }
@@ -296,7 +304,17 @@ pub fn check_line(
 
 /// Runs the engine and the model over `lines` and checks every line.
 pub fn check_lines(lines: &[Line], tol: f64, n: usize) -> Result<Totals, String> {
-    let pieces = run_engine(lines, tol);
+    check_pieces(lines, &run_engine(lines, tol), tol, n)
+}
+
+/// Checks the engine's `pieces` of `lines` (from [`run_engine`]) against the model, `n`
+/// samples per segment.
+pub fn check_pieces(
+    lines: &[Line],
+    pieces: &[Pieces],
+    tol: f64,
+    n: usize,
+) -> Result<Totals, String> {
     let mut model = Model::default();
     let mut t = Totals::default();
     for (i, line) in lines.iter().enumerate() {
@@ -306,7 +324,8 @@ pub fn check_lines(lines: &[Line], tol: f64, n: usize) -> Result<Totals, String>
         let verdict = model
             .examine(&line.points, tol, n)
             .map_err(|e| format!("line {i}: {e}"))?;
-        t.drawn += check_line(i, line, &verdict, &pieces[i], (&model, tol))?;
+        let own: Vec<Vec<DVec2>> = pieces[i].iter().map(|(p, _)| p.clone()).collect();
+        t.drawn += check_line(i, line, &verdict, &own, (&model, tol))?;
         t.must += verdict.must_len;
         t.spec += verdict.spec_len;
         t.hidden += verdict.hidden_len;

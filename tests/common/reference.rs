@@ -319,7 +319,7 @@ pub struct Model {
 }
 
 /// Width of the buckets of page X that index the strips, millimetres.
-const BUCKET: f64 = 0.5;
+pub const BUCKET: f64 = 0.5;
 
 fn bucket(x: f64) -> i64 {
     (x / BUCKET).floor() as i64
