@@ -7,7 +7,10 @@
 //! checked RPN is compiled into a flat program for a small stack machine: constant
 //! subexpressions are folded, and [`Expression::eval_row`] runs each instruction over a whole
 //! block of samples. Every operation is the one meval performs, in the same order, so the
-//! results are bit-identical to meval's own evaluation.
+//! results are bit-identical to meval's own evaluation, with one exception: where `max` or
+//! `min` compares 0 with −0, meval may return either zero, and this module decides the tie
+//! (+0 for `max`, −0 for `min`; see `max_step`), so a zero result may differ from meval's
+//! in sign. [`Expression::eval`] and [`Expression::eval_row`] agree bit for bit always.
 
 use std::cell::RefCell;
 
@@ -290,15 +293,34 @@ impl Binary {
     }
 }
 
-// meval folds max/min from -inf/+inf with f64::max/min, so `max(NaN)` is -inf, not NaN.
+/// One step of the fold of `max(…)`: meval folds from −inf with `f64::max`, which skips a
+/// NaN (so `max(NaN)` is −inf, not NaN), and so does this. But `f64::max(0.0, -0.0)` may
+/// return either zero, depending on how each call site is compiled (inlined, vectorised,
+/// constant-folded), so `eval`, `eval_row` and the constant folding could disagree in the
+/// sign of a zero. Here a tie of 0 and −0 gives +0, wherever the step runs: the three agree
+/// bit for bit always. Against meval itself a zero result may differ in sign (its own
+/// fold leaves the tie unspecified); every other value, NaN and infinities included, is
+/// meval's exactly.
 #[inline(always)]
 fn max_step(acc: f64, v: f64) -> f64 {
-    acc.max(v)
+    if acc == v {
+        // Equal: the same bits, or 0 and −0, of which +0 has the sign bit clear.
+        f64::from_bits(acc.to_bits() & v.to_bits())
+    } else {
+        acc.max(v)
+    }
 }
 
+/// One step of the fold of `min(…)`, from +inf: as [`max_step`], except that a tie of 0
+/// and −0 gives −0.
 #[inline(always)]
 fn min_step(acc: f64, v: f64) -> f64 {
-    acc.min(v)
+    if acc == v {
+        // Equal: the same bits, or 0 and −0, of which −0 has the sign bit set.
+        f64::from_bits(acc.to_bits() | v.to_bits())
+    } else {
+        acc.min(v)
+    }
 }
 
 /// Turns the checked RPN into a program, folding subexpressions that use neither x nor z.
@@ -1057,7 +1079,14 @@ mod tests {
         a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan())
     }
 
-    /// eval, eval_row (with x at every position of a row) and meval all agree.
+    /// [`same`], except that 0 and −0 count as equal: against meval, whose max/min leave
+    /// the sign of a zero tie unspecified (module doc).
+    fn same_but_zero_sign(a: f64, b: f64) -> bool {
+        same(a, b) || (a == 0.0 && b == 0.0)
+    }
+
+    /// eval and eval_row (with x at every position of a row) agree bit for bit, and meval
+    /// up to the sign of a zero.
     fn assert_matches_meval(src: &str, points: &[(f64, f64)]) {
         let ours = parse(src);
         let theirs = meval_fn(src);
@@ -1065,7 +1094,10 @@ mod tests {
         let mut row = Vec::new();
         for &(x, z) in points {
             let (a, b) = (ours.eval(x, z), theirs(x, z));
-            assert!(same(a, b), "{src} at ({x}, {z}): ours {a:?}, meval {b:?}");
+            assert!(
+                same_but_zero_sign(a, b),
+                "{src} at ({x}, {z}): ours {a:?}, meval {b:?}"
+            );
             ours.eval_row(&xs, z, &mut row);
             assert_eq!(row.len(), xs.len());
             for (&xi, &r) in xs.iter().zip(&row) {
@@ -1493,6 +1525,102 @@ mod tests {
         }
     }
 
+    /// eval and eval_row at every point, with the x of each point at every position of a
+    /// row long enough to span several blocks.
+    fn eval_and_rows(e: &Expression, x: f64, z: f64) -> Vec<f64> {
+        let mut out = vec![e.eval(x, z)];
+        let mut row = Vec::new();
+        for n in [1, 17, 300] {
+            let xs: Vec<f64> = (0..n)
+                .map(|i| if i % 7 == n % 7 { x } else { 0.5 })
+                .collect();
+            e.eval_row(&xs, z, &mut row);
+            out.extend(
+                xs.iter()
+                    .zip(&row)
+                    .filter(|p| p.0.to_bits() == x.to_bits())
+                    .map(|p| *p.1),
+            );
+        }
+        out
+    }
+
+    /// A tie of 0 and −0 in max/min gives +0 for max and −0 for min, whichever comes first,
+    /// folded at compile time or not, in eval and in eval_row alike (f64::max/min may return
+    /// either zero; regressions/expr in the fuzz crate).
+    #[test]
+    fn zero_ties_in_max_and_min_are_decided() {
+        let (pos, neg) = (0f64.to_bits(), (-0f64).to_bits());
+        let ninf = f64::NEG_INFINITY;
+        for (src, x, z, want) in [
+            // x^z = (−inf)^−1 = −0: the fuzzers' two findings.
+            ("max(x,0,x^z,0,z)", ninf, -1.0, pos),
+            ("max(x,0,x^z,-2)", ninf, -1.0, pos),
+            ("max(x^z,0)", ninf, -1.0, pos),
+            ("min(-x,0,x^z)", ninf, -1.0, neg),
+            ("min(-x,x^z,0)", ninf, -1.0, neg),
+            ("max(x, 0)", -0.0, 0.0, pos),
+            ("max(0, x)", -0.0, 0.0, pos),
+            ("max(x, -0)", 0.0, 0.0, pos),
+            ("max(x, -0)", -0.0, 0.0, neg),
+            ("max(x, z)", -0.0, 0.0, pos),
+            ("max(z, x)", -0.0, 0.0, pos),
+            ("min(x, 0)", -0.0, 0.0, neg),
+            ("min(x, -0)", 0.0, 0.0, neg),
+            ("min(z, x)", 0.0, -0.0, neg),
+            ("min(x, z, 1)", 0.0, 0.0, pos),
+            // Folded constants.
+            ("max(0, -0) + x", 0.0, 0.0, pos),
+            ("max(-0, 0) * 1", 0.0, 0.0, pos),
+            ("min(0, -0)", 0.0, 0.0, neg),
+            ("min(-0, 0, 1)", 0.0, 0.0, neg),
+        ] {
+            let e = parse(src);
+            for v in eval_and_rows(&e, x, z) {
+                assert_eq!(
+                    v.to_bits(),
+                    want,
+                    "{src} at ({x:?}, {z:?}): {v:?}, want {:?}",
+                    f64::from_bits(want)
+                );
+            }
+        }
+        // NaN is skipped as meval skips it, whatever the zeros around it.
+        for src in ["max(x, z, -0)", "max(-0, x, z)"] {
+            for v in eval_and_rows(&parse(src), f64::NAN, 0.0) {
+                assert_eq!(v.to_bits(), pos, "{src}: {v:?}");
+            }
+        }
+    }
+
+    /// Expressions full of max/min over zeros of both signs and values that become them.
+    fn zero_tie_strategy() -> BoxedStrategy<String> {
+        let arg = prop::sample::select(vec![
+            "x",
+            "z",
+            "0",
+            "-0",
+            "-x",
+            "x^z",
+            "z^x",
+            "x*0",
+            "-z*0",
+            "0/x",
+            "1/x",
+            "x-x",
+            "-(x-x)",
+            "max(x, -0)",
+            "min(z, 0)",
+        ]);
+        (
+            prop::sample::select(vec!["max", "min"]),
+            prop::collection::vec(arg, 1..=6),
+            prop::sample::select(vec!["", "-", "1/"]),
+        )
+            .prop_map(|(f, args, pre)| format!("{pre}{f}({})", args.join(", ")))
+            .boxed()
+    }
+
     fn leaf_strategy() -> BoxedStrategy<String> {
         prop_oneof![
             Just("x".to_string()),
@@ -1612,11 +1740,51 @@ mod tests {
             let mut row = Vec::new();
             for &(x, z) in &points {
                 let (a, b) = (ours.eval(x, z), theirs(x, z));
-                prop_assert!(same(a, b), "{} at ({}, {}): ours {:?}, meval {:?}", src, x, z, a, b);
+                prop_assert!(
+                    same_but_zero_sign(a, b),
+                    "{} at ({}, {}): ours {:?}, meval {:?}", src, x, z, a, b
+                );
                 ours.eval_row(&xs, z, &mut row);
                 for (&xi, &r) in xs.iter().zip(&row) {
-                    let m = theirs(xi, z);
-                    prop_assert!(same(r, m), "{} row at ({}, {}): {:?} vs meval {:?}", src, xi, z, r, m);
+                    let (s, m) = (ours.eval(xi, z), theirs(xi, z));
+                    prop_assert!(same(r, s), "{} row at ({}, {}): {:?} vs eval {:?}", src, xi, z, r, s);
+                    prop_assert!(
+                        same_but_zero_sign(r, m),
+                        "{} row at ({}, {}): {:?} vs meval {:?}", src, xi, z, r, m
+                    );
+                }
+            }
+        }
+
+        /// eval_row and eval agree bit for bit, zero signs included, on random expressions
+        /// and on ones made to produce ties of 0 and −0 in max/min.
+        #[test]
+        fn eval_row_matches_eval_bit_for_bit(
+            src in prop_oneof![expression_strategy(), zero_tie_strategy()],
+            points in prop::collection::vec(
+                (
+                    prop_oneof![
+                        3 => prop::sample::select(vec![
+                            0.0, -0.0, 1.0, -1.0, f64::INFINITY, f64::NEG_INFINITY, f64::NAN,
+                        ]),
+                        1 => point_strategy(),
+                    ],
+                    prop::sample::select(vec![0.0, -0.0, 1.0, -1.0, f64::NEG_INFINITY, 2.5]),
+                ),
+                1..40,
+            ),
+        ) {
+            let ours = Expression::parse(&src).map_err(|e| TestCaseError::fail(e.to_string()))?;
+            let xs: Vec<f64> = points.iter().map(|p| p.0).collect();
+            let mut row = Vec::new();
+            for &(_, z) in &points {
+                ours.eval_row(&xs, z, &mut row);
+                for (&x, &r) in xs.iter().zip(&row) {
+                    let s = ours.eval(x, z);
+                    prop_assert!(
+                        r.to_bits() == s.to_bits() || (r.is_nan() && s.is_nan()),
+                        "{} at ({:?}, {:?}): eval_row {:?}, eval {:?}", src, x, z, r, s
+                    );
                 }
             }
         }
@@ -1633,7 +1801,7 @@ mod tests {
                 prop_assert_eq!(result.is_ok(), theirs.is_ok(), "{:?}: {:?}", input, result);
                 if let (Ok(ours), Ok(theirs)) = (result, theirs) {
                     for (x, z) in [(0.5, -1.5), (0.0, 0.0), (2.0, 3.0)] {
-                        prop_assert!(same(ours.eval(x, z), theirs(x, z)));
+                        prop_assert!(same_but_zero_sign(ours.eval(x, z), theirs(x, z)));
                     }
                 }
             } else {

@@ -90,9 +90,10 @@ fn same(a: f64, b: f64) -> bool {
 // expr
 
 /// `expr`: bytes → text → [`Expression::parse`]; on success evaluates at fixed special
-/// points and points derived from the input, and checks that `eval`, `eval_row` (over
-/// rows long enough to span several blocks) and meval's own evaluation agree bit for bit
-/// (or are all NaN).
+/// points and points derived from the input, and checks that `eval` and `eval_row` (over
+/// rows long enough to span several blocks) agree bit for bit, and meval's own evaluation
+/// too except for the sign of a zero (or all are NaN): meval's max/min may return either
+/// zero of a tie of 0 and −0, ours decide it (`horizon::expr` module doc).
 pub fn check_expr(data: &[u8]) {
     let text = String::from_utf8_lossy(data);
     let Ok(expr) = Expression::parse(&text) else {
@@ -134,7 +135,8 @@ pub fn check_expr(data: &[u8]) {
         f64::from_bits(splitmix(&mut seed)),
     ];
 
-    // meval as the oracle: Expression documents bit-identical results to meval's.
+    // meval as the oracle: Expression documents bit-identical results to meval's, up to
+    // the sign of a zero from max/min.
     let oracle = expr
         .source()
         .parse::<meval::Expr>()
@@ -157,11 +159,8 @@ pub fn check_expr(data: &[u8]) {
             assert_eq!(out.len(), row.len(), "eval_row output length");
             for (&x, &r) in row.iter().zip(&out) {
                 let s = expr.eval(x, z);
-                // Known issue (regressions/expr/eval-row-signed-zero-max): the same (0, -0)
-                // tie as against meval below; outside strict mode zeros of either sign
-                // count as the same.
                 assert!(
-                    same(s, r) || (s == 0.0 && r == 0.0 && !strict()),
+                    same(s, r),
                     "eval and eval_row disagree for {:?} at x={x:?} z={z:?}: {s:?} vs {r:?}",
                     expr.source()
                 );
@@ -171,11 +170,11 @@ pub fn check_expr(data: &[u8]) {
             for &x in &xs {
                 let m = f(x, z);
                 let s = expr.eval(x, z);
-                // Known issue: f64::max/min may return either zero of a (0, -0) tie,
-                // depending on code generation (regressions/expr/meval-signed-zero-max),
-                // so outside strict mode a zero of either sign counts as the same.
+                // Documented: meval's f64::max/min may return either zero of a (0, -0) tie
+                // (regressions/expr/meval-signed-zero-max), so a zero of either sign counts
+                // as the same, in strict mode too.
                 assert!(
-                    same(s, m) || (s == 0.0 && m == 0.0 && !strict()),
+                    same(s, m) || (s == 0.0 && m == 0.0),
                     "eval and meval disagree for {:?} at x={x:?} z={z:?}: {s:?} vs {m:?}",
                     expr.source()
                 );

@@ -12,22 +12,35 @@ fn pts(p: &[(f64, f64)]) -> Vec<DVec2> {
     p.iter().map(|&(x, y)| DVec2::new(x, y)).collect()
 }
 
+/// Documented rather than a bug (see `horizon::expr`): meval's `f64::max` fold may return
+/// either zero of a tie of 0 and -0, ours gives +0 for max (-0 for min) in both evaluators.
+/// So eval and eval_row agree bit for bit, and meval up to the sign of the zero.
 /// regressions/expr/meval-signed-zero-max
 #[test]
-fn eval_matches_meval_on_signed_zero_ties() {
-    let src = "max(x,0,x^z,-2)";
-    let ours = Expression::parse(src)
-        .unwrap()
-        .eval(f64::NEG_INFINITY, -1.0);
-    let meval = src.parse::<meval::Expr>().unwrap().bind2("x", "z").unwrap();
-    let theirs = meval(f64::NEG_INFINITY, -1.0);
-    assert_eq!(
-        ours.to_bits(),
-        theirs.to_bits(),
-        "ours {ours:?}, meval {theirs:?}"
-    );
+fn evaluators_agree_and_meval_up_to_the_sign_of_zero() {
+    for src in ["max(x,0,x^z,-2)", "max(x,0,x^z,0,z)", "min(-x,x^z,0)"] {
+        let e = Expression::parse(src).unwrap();
+        let ours = e.eval(f64::NEG_INFINITY, -1.0);
+        let mut row = Vec::new();
+        e.eval_row(&[1.0, f64::NEG_INFINITY, 2.0], -1.0, &mut row);
+        assert_eq!(
+            ours.to_bits(),
+            row[1].to_bits(),
+            "{src}: eval {ours:?}, eval_row {:?}",
+            row[1]
+        );
+        let meval = src.parse::<meval::Expr>().unwrap().bind2("x", "z").unwrap();
+        let theirs = meval(f64::NEG_INFINITY, -1.0);
+        assert!(
+            ours == 0.0 && theirs == 0.0,
+            "{src}: ours {ours:?}, meval {theirs:?}"
+        );
+        let want_negative = src.starts_with("min");
+        assert_eq!(ours.is_sign_negative(), want_negative, "{src}: {ours:?}");
+    }
 }
 
+/// Failed at 28b309a, passes since `expr` decides zero ties in max/min; kept as a guard.
 /// regressions/expr/eval-row-signed-zero-max
 #[test]
 fn eval_row_matches_eval_on_signed_zero_ties() {
