@@ -1563,15 +1563,21 @@ fn compare_case(c: &Case) -> Result<Compared, String> {
     if paths != paths_from(items, &pieces, scene.tolerance) {
         return Err("remove_hidden's paths are not the engine's pieces joined".into());
     }
-    let drawing = Drawing {
-        expression: scene.expression.source().to_string(),
-        x_range: [scene.x_range.0, scene.x_range.1],
-        z_range: [scene.z_range.0, scene.z_range.1],
-        projection: prepared.projection.matrix_rows(),
-        page: scene.page,
-        pen_width: scene.pen_width,
-        paths,
-    };
+    // The whole pipeline is those paths with their ends moved to the folds
+    // (`horizon::contour`): the binary must write exactly that.
+    let mut fixed = paths;
+    if let Some(f) = horizon::contour::Facing::new(
+        &scene.expression,
+        prepared.projection,
+        (scene.x_range, scene.z_range),
+        prepared.clip,
+    ) {
+        f.fix(&mut fixed, scene.tolerance);
+    }
+    let drawing: Drawing = horizon::plot(&scene).map_err(|e| format!("plot fails: {e}"))?;
+    if drawing.paths != fixed {
+        return Err("plot's paths are not remove_hidden's with the fold ends fixed".into());
+    }
     let mut want = Vec::new();
     horizon::output::json::write(&drawing, &mut want).expect("writes to memory");
     let mut args = c.args.clone();
