@@ -59,9 +59,10 @@ run_one() {
     [ -d "$seeds" ] && dirs+=("$seeds")
     local extra=()
     [ -f "dict/$target.dict" ] && extra+=("-dict=dict/$target.dict")
-    # plot: fast-oscillating functions on huge ranges are slow by design (adaptive
-    # refinement goes to full depth everywhere; fuzz/regressions/plot/README.md), so
-    # timeouts are recorded in fuzz/artifacts/plot/ and fuzzing goes on.
+    # plot: functions oscillating fast along both axes are slow by design (adaptive
+    # refinement is bounded per line, but the one-interval pieces of a wireframe still go
+    # to full depth; fuzz/regressions/plot/README.md), so timeouts are recorded in
+    # fuzz/artifacts/plot/ and fuzzing goes on.
     [ "$target" = plot ] && extra+=(-fork=1 -ignore_timeouts=1)
     local log="artifacts/$target/fuzz.log"
     echo "fuzz.sh: $target for ${secs}s (log: fuzz/$log)"

@@ -270,6 +270,25 @@ fn climb(
 /// terminate.
 pub const MAX_DEPTH: u32 = 8;
 
+/// The most evaluations of f that adaptive refinement spends on one line (one [`Tracer`];
+/// `scene` traces every line and every piece of a line with a new one). Once a line has
+/// spent them, every interval left (and every part of one still being cut) is evaluated
+/// at its thirds once more and taken as it stands: the chord, whatever the thirds miss it
+/// by (which `max_dev` reports, as at [`MAX_DEPTH`]), or, where a third is off the kept
+/// surface, three pieces with their edges found but nothing inside them looked at again.
+/// So a line whose refinement does not converge (f oscillating far faster than the grid)
+/// costs at most this plus 2 evaluations an interval, instead of up to 2·3^8 an interval.
+///
+/// 32 768: four times what the stiffest line measured needs even at the report's
+/// reference tolerance of 0.0015 mm (`sin(1/x)` at the default 40×40 grid: 8 160 on its
+/// worst line; 4 570 at the default 0.05 mm; `tanh(50*x)`, `floor(4*x)` and
+/// `exp(-10000*(x^2+z^2))` under 2 000), so converging lines never reach it; and small
+/// enough that a line that does costs milliseconds, not seconds. The evaluations of
+/// the edge search count too. A piece that spans one grid interval (the other family's
+/// pieces of a wireframe) needs at most 2·3^8 = 13 122 without edges, below the budget:
+/// such pieces stay bounded by [`MAX_DEPTH`] alone.
+pub const LINE_EVALS: usize = 32_768;
+
 /// Halvings of a parameter interval while searching for the edge of the defined region or
 /// a clip level: 2^−48 of a grid interval, at the resolution of f64.
 pub const EDGE_STEPS: u32 = 48;
@@ -301,8 +320,9 @@ impl Clip {
 /// How a line between two samples is sampled.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Refine {
-    /// Halve intervals until the polyline is within this many page millimetres of the
-    /// curve (checked at each midpoint), down to [`MAX_DEPTH`].
+    /// Cut intervals until the polyline is within this many page millimetres of the
+    /// curve (checked at the thirds of each interval), down to [`MAX_DEPTH`] and within
+    /// [`LINE_EVALS`] evaluations a line.
     Adaptive(f64),
     /// Cut every grid interval into this many equal pieces.
     Uniform(usize),
@@ -398,14 +418,15 @@ impl<F: FnMut(f64) -> f64, P: Fn(f64, f64) -> DVec2> Tracer<'_, F, P> {
     /// An interval, both ends kept, tested at its thirds rather than its midpoint: a
     /// curve whose inflection sits at the midpoint passes through it and would fool a
     /// midpoint test. Accepted as a chord if both thirds are within `tol` of it (or at
-    /// [`MAX_DEPTH`], whatever they miss by — which the estimate then reports); else cut
-    /// in three.
+    /// [`MAX_DEPTH`], or once the line has spent [`LINE_EVALS`], whatever they miss by —
+    /// which the estimate then reports); else cut in three.
     fn thirds(&mut self, ta: f64, ya: f64, tb: f64, yb: f64, tol: f64, depth: u32) {
         let t1 = ta + (tb - ta) / 3.0;
         let t2 = tb - (tb - ta) / 3.0;
         let (y1, y2) = (self.eval(t1), self.eval(t2));
         let kept = self.clip.keeps(y1) && self.clip.keeps(y2);
-        if kept || depth >= MAX_DEPTH {
+        let spent = self.evals >= LINE_EVALS;
+        if kept || depth >= MAX_DEPTH || spent {
             let (pa, pb) = ((self.page)(ta, ya), (self.page)(tb, yb));
             let d = |t: f64, y: f64| {
                 if self.clip.keeps(y) {
@@ -415,15 +436,50 @@ impl<F: FnMut(f64) -> f64, P: Fn(f64, f64) -> DVec2> Tracer<'_, F, P> {
                 }
             };
             let (d1, d2) = (d(t1, y1), d(t2, y2));
-            if (d1 <= tol && d2 <= tol && kept) || depth >= MAX_DEPTH {
+            if (d1 <= tol && d2 <= tol && kept) || depth >= MAX_DEPTH || (spent && kept) {
                 self.max_dev = self.max_dev.max(d1).max(d2);
                 self.push(pb);
+                return;
+            }
+            if spent {
+                // A third is off the kept surface: the pieces between the thirds, their
+                // edges found, nothing inside them evaluated again. How far the thirds
+                // are from the chord is all that is known of the error left there.
+                self.max_dev = self.max_dev.max(d1).max(d2);
+                self.coarse(ta, ya, t1, y1);
+                self.coarse(t1, y1, t2, y2);
+                self.coarse(t2, y2, tb, yb);
                 return;
             }
         }
         self.piece(ta, ya, t1, y1, depth + 1);
         self.piece(t1, y1, t2, y2, depth + 1);
         self.piece(t2, y2, tb, yb, depth + 1);
+    }
+
+    /// One interval without refinement, for a line past [`LINE_EVALS`]: as [`Self::piece`],
+    /// but a kept stretch is its chord.
+    fn coarse(&mut self, ta: f64, ya: f64, tb: f64, yb: f64) {
+        match (self.clip.keeps(ya), self.clip.keeps(yb)) {
+            (true, true) => {
+                let p = (self.page)(tb, yb);
+                self.push(p);
+            }
+            (true, false) => {
+                let (t, y) = self.edge(ta, ya, tb, yb);
+                let p = (self.page)(t, y);
+                self.push(p);
+                self.brk();
+            }
+            (false, true) => {
+                let (t, y) = self.edge(tb, yb, ta, ya);
+                self.brk();
+                let (p, q) = ((self.page)(t, y), (self.page)(tb, yb));
+                self.push(p);
+                self.push(q);
+            }
+            (false, false) => self.brk(),
+        }
     }
 
     /// One interval at refinement depth `depth`.
@@ -566,6 +622,130 @@ mod tests {
         let g = sample(&e, (-1.0, 1.0), (0.0, 1.0), 3, 2).unwrap();
         assert!(g.y(1, 0).is_nan(), "inf is undefined too");
         assert_eq!(g.y_extent(), Some((-1.0, 1.0)));
+    }
+
+    /// Noise in [0, 1) from the bits of t: no refinement of it ever converges.
+    fn noise(t: f64) -> f64 {
+        (t.to_bits().wrapping_mul(0x9e37_79b9_7f4a_7c15) >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    /// Traces `f` adaptively over `n` intervals of [0, `len`], with the page point (t, y);
+    /// returns the points, the evaluations counted by f itself, and the tracer's counts.
+    fn trace(
+        f: impl Fn(f64) -> f64,
+        len: f64,
+        n: usize,
+        tol: f64,
+    ) -> (Vec<DVec2>, usize, usize, f64) {
+        let calls = std::cell::Cell::new(0);
+        let mut out = Vec::new();
+        let mut tracer = Tracer {
+            f: |t: f64| {
+                calls.set(calls.get() + 1);
+                f(t)
+            },
+            page: |t: f64, y: f64| DVec2::new(t, y),
+            clip: Clip::NONE,
+            refine: Refine::Adaptive(tol),
+            evals: 0,
+            max_dev: 0.0,
+            out: &mut out,
+        };
+        let ts = spaced(0.0, len, n + 1);
+        let y = |t: f64| {
+            let v = f(t);
+            if v.is_finite() {
+                v
+            } else {
+                f64::NAN
+            }
+        };
+        tracer.start(ts[0], y(ts[0]));
+        for w in ts.windows(2) {
+            tracer.segment(w[0], y(w[0]), w[1], y(w[1]), f64::INFINITY);
+        }
+        let (evals, dev) = (tracer.evals, tracer.max_dev);
+        (out, calls.get(), evals, dev)
+    }
+
+    /// Every point drawn is a point of f (page = (t, y)), in order along the line.
+    fn on_f(points: &[DVec2], f: impl Fn(f64) -> f64) -> bool {
+        let finite: Vec<&DVec2> = points.iter().filter(|p| p.is_finite()).collect();
+        finite.iter().all(|p| f(p.x) == p.y) && finite.windows(2).all(|w| w[0].x < w[1].x)
+    }
+
+    #[test]
+    fn refinement_that_does_not_converge_stops_at_the_line_budget() {
+        let n = 50;
+        let (out, calls, evals, dev) = trace(noise, 1.0, n, 1e-3);
+        assert_eq!(calls, evals, "the tracer counts every evaluation");
+        // Without the budget every interval would be cut to MAX_DEPTH: 2·3^8 evaluations
+        // each. With it, the budget, and then 2 for every interval left and for every part
+        // of one that was still being cut (at most 2 a level).
+        assert!(
+            evals >= LINE_EVALS,
+            "noise must exhaust the budget: {evals}"
+        );
+        let bound = LINE_EVALS + 2 * (n + 2 * MAX_DEPTH as usize + 1);
+        assert!(evals <= bound, "{evals} evaluations, bound {bound}");
+        assert!(out.len() <= evals / 2 + n + 1, "{} points", out.len());
+        // The line still runs to its end, through points of f, and the error left where
+        // refinement stopped is reported.
+        assert_eq!(out.last().map(|p| p.x), Some(1.0));
+        assert!(on_f(&out, noise));
+        assert!(dev > 0.1, "the error left is reported: {dev}");
+    }
+
+    #[test]
+    fn the_line_budget_holds_with_holes_and_keeps_them() {
+        // Noise undefined a quarter of the time: every interval left may also search for
+        // edges (at most one per piece between its thirds, and one per end).
+        let f = |t: f64| {
+            let v = noise(t);
+            if v < 0.25 {
+                f64::NAN
+            } else {
+                v
+            }
+        };
+        let n = 50;
+        let (out, calls, evals, dev) = trace(f, 1.0, n, 1e-3);
+        assert_eq!(calls, evals);
+        assert!(evals >= LINE_EVALS, "{evals}");
+        let per_interval = 2 + 5 * EDGE_STEPS as usize;
+        let bound = LINE_EVALS + per_interval * (n + 2 * MAX_DEPTH as usize + 1);
+        assert!(evals <= bound, "{evals} evaluations, bound {bound}");
+        assert!(on_f(&out, f), "only points where f is defined");
+        let breaks = out.iter().filter(|p| p.is_nan()).count();
+        assert!(
+            breaks > n,
+            "holes stay holes past the budget: {breaks} breaks"
+        );
+        assert!(dev > 0.1, "{dev}");
+    }
+
+    #[test]
+    fn stiff_lines_stay_well_below_the_line_budget() {
+        // The stiff functions of the corpus along a line of 312 intervals (the default grid
+        // with 8 occluders an interval) across 190 mm of page, 50 mm for one unit of y, at
+        // the finest tolerance of the report's reference.
+        // (name, f, whether refinement converges everywhere)
+        type Case = (&'static str, fn(f64) -> f64, bool);
+        let cases: [Case; 4] = [
+            ("tanh(50*x)", |x| (50.0 * x).tanh(), true),
+            ("floor(4*x)", |x| (4.0 * x).floor(), true),
+            ("exp(-10000*x^2)", |x| (-10000.0 * x * x).exp(), true),
+            // Does not converge at x = 0 (MAX_DEPTH stops it there).
+            ("sin(1/x)", |x| (1.0 / x).sin(), false),
+        ];
+        let tol = 0.0015;
+        for (name, g, converges) in cases {
+            let f = |t: f64| 50.0 * g(t / 190.0 * 6.0 - 3.0);
+            let (out, _, evals, dev) = trace(f, 190.0, 312, tol);
+            assert!(evals < LINE_EVALS / 2, "{name}: {evals} evaluations");
+            assert!(!converges || dev <= tol, "{name}: {dev} mm left");
+            assert!(on_f(&out, f), "{name}");
+        }
     }
 
     #[test]

@@ -5,6 +5,7 @@ use glam::DVec2;
 use horizon::expr::Expression;
 use horizon::grid::Refine;
 use horizon::horizon::{Horizon, PieceBuf};
+use horizon::scene::plot_with_stats;
 use horizon::view::View;
 use horizon::{plot, Lines, Occlusion, Page, Scene};
 
@@ -103,6 +104,40 @@ fn retrace_within_rounding_is_not_drawn_twice_small() {
         drawn < 10.0 + 2f64.sqrt() + 1e-9,
         "drawn {drawn} mm: {pieces:?}"
     );
+}
+
+/// Slow at 00eeda2 and 28b309a (13 986 147 evaluations, 4 s in release: every interval
+/// of every x-line cut to `grid::MAX_DEPTH`), passes since the per-line budget
+/// `grid::LINE_EVALS` (561 939 evaluations); kept as a guard.
+/// regressions/plot/slow-oscillating-huge-range, as the target decodes it outside strict
+/// mode.
+#[test]
+fn oscillation_far_faster_than_the_grid_is_bounded() {
+    let mut s = Scene::new(Expression::parse("(-2.625)*sin((-1.5)*x)*cos((5.625)*z)").unwrap());
+    s.x_range = (-3.83829856352522e76, 1.375);
+    s.z_range = (-0.5, -0.375);
+    s.grid = (8, 3);
+    s.lines = Lines::X;
+    s.occlusion = Occlusion::Surface;
+    s.refine = Refine::Adaptive(0.001);
+    s.view = View::new(0.0, 0.0).unwrap();
+    let (d, stats) = plot_with_stats(&s).unwrap();
+    // The 17 x-lines of the occluder lattice (8x8) reach the budget; the z-pieces
+    // converge within a few hundred evaluations each.
+    let lines = 2 * 8 + 1;
+    let bound = lines * horizon::grid::LINE_EVALS + 1_000_000;
+    assert!(
+        stats.evaluations <= bound,
+        "{} evaluations, bound {bound}",
+        stats.evaluations
+    );
+    // What refinement left undone is in the estimate.
+    assert!(
+        stats.error_estimate > 0.001,
+        "error estimate {}",
+        stats.error_estimate
+    );
+    assert!(!d.paths.is_empty());
 }
 
 /// regressions/plot/off-page-by-rounding (found at 28b309a)
