@@ -1391,10 +1391,11 @@ fn corpus_of_extreme_inputs() {
 const REFERENCE_SAMPLES: usize = 8;
 
 /// The most work ([`reference_work`], in segment pairs) a case may cost the reference
-/// for it to be checked. Measured in release on one core: a smooth surface at the default
-/// 40×40 grid with 2×2 occluders costs about 3e9 (a second or two), tanh(50*x) with 8×1
-/// occluders 2e10 (about 7 s); a grid of 1000×2 costs 4e11 (minutes), the stiff cases
-/// with the full 8×8 occluders more.
+/// for it to be checked. Measured in release, two threads on two shared cores: a smooth
+/// surface at the default 40×40 grid with 2×2 occluders costs about 3e9 (1 to 3 s),
+/// tanh(50*x) and exp(20*x) with 8×1 occluders 2.2e10 (7 to 15 s), the whole table about
+/// 30 s; a grid of 1000×2 costs 4e11 (7 minutes), sin(1/x) and the narrow peak with the
+/// full 8×8 occluders 2e11 to 7e11.
 const REFERENCE_MAX_WORK: f64 = 3e10;
 
 /// Fewer corpus cases compared than this is a failure: the mapping below lost track of
