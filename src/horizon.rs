@@ -50,6 +50,15 @@ pub const DEFAULT_TOLERANCE_MM: f64 = 0.01;
 /// million times below anything a plotter can draw.
 pub const TOUCH_MM: f64 = 1e-9;
 
+/// Bound values closer than this many ulps of their rounding scale (see [`noise`]) are
+/// equal within rounding ([`touch`]); where coordinates are large or bounds steep this takes
+/// over from [`TOUCH_MM`], which is absolute. A bound's value is interpolated from values
+/// that were themselves interpolated, once per time its slab was split, each time with an
+/// error of an ulp or two of that scale: 64 ulps leave room for a few dozen generations. On
+/// a page (|X|, |Y| ≤ 300 mm) 64 ulps exceed [`TOUCH_MM`] only for bounds steeper than
+/// about 100; at Y ~ 1e12 they are 0.03 mm and more.
+pub const TOUCH_ULPS: f64 = 64.0;
+
 /// Pieces whose ends are closer than this, in page millimetres, meet: one continues the
 /// other. Crossings computed at the two ends of a shared vertex can differ by rounding.
 pub const JOIN_MM: f64 = 1e-9;
@@ -89,8 +98,44 @@ impl Rec {
     fn hi(&self, x: f64) -> f64 {
         lerp(self.x0, self.x1, self.hi0, self.hi1, x)
     }
+    /// The rounding scales (see [`noise`]) of the lower and the upper bound.
+    #[inline]
+    fn noises(&self, x_scale: f64) -> (f64, f64) {
+        let per_w = x_scale / (self.x1 - self.x0);
+        (
+            noise(self.lo0, self.lo1, self.lo1 - self.lo0, per_w),
+            noise(self.hi0, self.hi1, self.hi1 - self.hi0, per_w),
+        )
+    }
     fn same_slab(&self, o: &Rec) -> bool {
         self.x0 == o.x0 && self.x1 == o.x1
+    }
+}
+
+/// The rounding scale of a straight bound, page mm, from its values `v0`, `v1` at the ends
+/// of where it is used, their difference `dv`, and `x_scale` over the width of that:
+/// |v0| + |v1| + |slope|·`x_scale`. An interpolated value is off by ulps of its segment's
+/// largest |Y| (at most |v| + 2·|slope|·`x_scale`, since `x_scale` bounds the |X| of every
+/// point so far), and an X off by an ulp moves it by |slope| ulps of |X|. Without the
+/// slope term, two copies of one steep segment (Y ~ 1e12 over an X of 3), rounded
+/// differently in different slabs, would be told apart and would cross each other again
+/// and again by rounding alone.
+#[inline]
+fn noise(v0: f64, v1: f64, dv: f64, x_scale_per_width: f64) -> f64 {
+    v0.abs() + v1.abs() + dv.abs() * x_scale_per_width
+}
+
+/// How far apart, in page millimetres, two bounds of rounding scales `na` and `nb` (see
+/// [`noise`]) may be at one page X and still be equal within rounding: [`TOUCH_ULPS`]
+/// ulps of their scales, but at least [`TOUCH_MM`].
+#[inline]
+fn touch(na: f64, nb: f64) -> f64 {
+    let n = TOUCH_ULPS * f64::EPSILON * (na + nb);
+    // A NaN (from an overflowed slope, outside the page domain) keeps the floor.
+    if n > TOUCH_MM {
+        n
+    } else {
+        TOUCH_MM
     }
 }
 
@@ -175,6 +220,39 @@ impl Inputs<'_> {
             Src::Anchor(j) => self.anchor_id + j as u64,
         }
     }
+}
+
+/// The rounding scale (see [`noise`]) of one segment of a polyline, remembered while the
+/// sweep stays on that segment.
+#[derive(Clone, Copy)]
+struct SegNoise {
+    /// The segment it is for (`usize::MAX`: none yet).
+    at: usize,
+    n: f64,
+}
+
+impl SegNoise {
+    const NONE: SegNoise = SegNoise {
+        at: usize::MAX,
+        n: 0.0,
+    };
+
+    /// The rounding scale of segment `j` of `pts`.
+    #[inline]
+    fn get(&mut self, pts: &[DVec2], j: usize, x_scale: f64) -> f64 {
+        if self.at != j {
+            self.n = seg_noise(pts, j, x_scale);
+            self.at = j;
+        }
+        self.n
+    }
+}
+
+/// The rounding scale (see [`noise`]) of segment `j` of `pts`.
+#[inline]
+fn seg_noise(pts: &[DVec2], j: usize, x_scale: f64) -> f64 {
+    let (a, b) = (pts[j], pts[j + 1]);
+    noise(a.y, b.y, b.y - a.y, x_scale / (b.x - a.x))
 }
 
 #[inline]
@@ -335,6 +413,9 @@ pub struct Horizon {
     right: Vec<Rec>,
     /// The largest number of band records held at once.
     peak: usize,
+    /// The largest |X| of any point of a line or anchor so far, page mm: the scale of the
+    /// rounding of X (see [`touch`]).
+    x_scale: f64,
     /// Buffers reused between merges.
     scratch: Scratch,
 }
@@ -382,6 +463,7 @@ impl Horizon {
             left: Vec::new(),
             right: Vec::new(),
             peak: 0,
+            x_scale: 0.0,
             scratch: Scratch::default(),
         }
     }
@@ -409,7 +491,7 @@ impl Horizon {
             .chain(self.right.iter().rev())
             .map(|r| {
                 format!(
-                    "[{:.4} {:.4}] lo {:.4}..{:.4} #{} hi {:.4}..{:.4} #{}\n",
+                    "[{:?} {:?}] lo {:?}..{:?} #{} hi {:?}..{:?} #{}\n",
                     r.x0, r.x1, r.lo0, r.lo1, r.lo_id, r.hi0, r.hi1, r.hi_id
                 )
             })
@@ -466,6 +548,20 @@ impl Horizon {
             *slot = (&a.pts[..], a.id);
         }
         let anchors = &list[..anchors.len()];
+        // An anchor's X increases, so its ends have its largest |X|. (All finite: `max`
+        // has no NaN to swallow.)
+        let mut x_scale = self.x_scale;
+        for (a, _) in anchors {
+            if let (Some(p), Some(q)) = (a.first(), a.last()) {
+                x_scale = x_scale.max(p.x.abs()).max(q.x.abs());
+            }
+        }
+        for p in line {
+            if p.is_finite() {
+                x_scale = x_scale.max(p.x.abs());
+            }
+        }
+        self.x_scale = x_scale;
         let mut pts = std::mem::take(&mut self.scratch.line);
         let mut rev = std::mem::take(&mut self.scratch.rev);
         let first_of_call = out.starts.len();
@@ -574,6 +670,8 @@ impl Horizon {
             _ => a,
         };
         let mut j = 0usize; // current segment of the line: line[j]..line[j+1]
+        let xs = self.x_scale;
+        let mut line_noise = SegNoise::NONE;
         let mut ks = [0usize; MAX_ANCHORS];
         for (kn, an) in ks.iter_mut().zip(anchors) {
             *kn = an.0.partition_point(|p| p.x <= a).saturating_sub(1);
@@ -718,6 +816,11 @@ impl Horizon {
                 let at_u = DVec2::new(u, pu);
                 let at_v = DVec2::new(v, pv);
                 let j32 = j as u32;
+                // These decide by the tolerance alone, not by rounding (see [`touch`]), to
+                // stay cheap: with a tolerance below the rounding, a line within rounding of
+                // the bound can become the bound here where the general path would keep the
+                // old one. Nothing is cut here, so at worst a breakpoint that could have
+                // merged stays.
                 if q_in && pu < lu && pv < lv && (lu - pu > el || lv - pv > el) {
                     pieces.add(at_u, at_v, true, !v_is_vertex, Kind::Visible);
                     let band = OutBand {
@@ -750,32 +853,42 @@ impl Horizon {
             );
 
             // Split [u, v] where the line or the anchor crosses a bound or each other, so
-            // that the order of everything is fixed inside each sub-interval.
+            // that the order of everything is fixed inside each sub-interval. Only where
+            // they are apart by more than rounding at both ends: a "crossing" of two
+            // copies of one segment is rounding, and would only cut the slab in two.
             splits.clear();
-            let cross = |splits: &mut Vec<f64>, du: f64, dv: f64| {
+            // `t`: how near the two may be and still be equal (see [`touch`]); computed
+            // only for a change of sign.
+            let cross = |splits: &mut Vec<f64>, du: f64, dv: f64, t: &dyn Fn() -> f64| {
                 if (du < 0.0 && dv > 0.0) || (du > 0.0 && dv < 0.0) {
-                    let x = crossing(u, v, du, dv);
-                    if x > u && x < v {
-                        splits.push(x);
+                    let t = t();
+                    if du.abs() > t && dv.abs() > t {
+                        let x = crossing(u, v, du, dv);
+                        if x > u && x < v {
+                            splits.push(x);
+                        }
                     }
                 }
             };
-            let (qu, qv) = if anchor_here {
-                (seg_at(anchor, k, u), seg_at(anchor, k, v))
+            let np = line_noise.get(line, j, xs);
+            let (qu, qv, nq) = if anchor_here {
+                let nq = seg_noise(anchor, k, xs);
+                (seg_at(anchor, k, u), seg_at(anchor, k, v), nq)
             } else {
-                (pu, pv)
+                (pu, pv, np)
             };
             for r in group.iter() {
                 let (lu, lv, hu, hv) = (r.lo(u), r.lo(v), r.hi(u), r.hi(v));
-                cross(splits, pu - lu, pv - lv);
-                cross(splits, pu - hu, pv - hv);
+                let n = || r.noises(xs);
+                cross(splits, pu - lu, pv - lv, &|| touch(np, n().0));
+                cross(splits, pu - hu, pv - hv, &|| touch(np, n().1));
                 if anchor_here {
-                    cross(splits, qu - lu, qv - lv);
-                    cross(splits, qu - hu, qv - hv);
+                    cross(splits, qu - lu, qv - lv, &|| touch(nq, n().0));
+                    cross(splits, qu - hu, qv - hv, &|| touch(nq, n().1));
                 }
             }
             if anchor_here {
-                cross(splits, pu - qu, pv - qv);
+                cross(splits, pu - qu, pv - qv, &|| touch(np, nq));
             }
             if splits.len() > 1 {
                 splits.sort_by(f64::total_cmp);
@@ -790,44 +903,50 @@ impl Horizon {
                 }
                 let m = 0.5 * (s + t);
                 let pm = seg_at(line, j, m);
-                let (mut slo, mut shi) = (Src::Line(j as u32), Src::Line(j as u32));
-                let (mut slo_v, mut shi_v) = (pm, pm);
+                // Each bound of the new band: its source, value at m and rounding scale.
+                let mut lo = (Src::Line(j as u32), pm, np);
+                let mut hi = lo;
                 if anchor_here {
                     let qm = seg_at(anchor, k, m);
-                    if qm < pm {
-                        slo = Src::Anchor(k as u32);
-                        slo_v = qm;
+                    // Equal within rounding: the anchor (the older segment) is the lower
+                    // bound, whichever side rounding put it on.
+                    if qm <= pm + touch(nq, np) {
+                        lo = (Src::Anchor(k as u32), qm, nq);
                     } else {
-                        shi = Src::Anchor(k as u32);
-                        shi_v = qm;
+                        hi = (Src::Anchor(k as u32), qm, nq);
                     }
                 }
                 bands.clear();
                 let mut placed = false;
                 for (r, rec) in group.iter().enumerate() {
                     let (lm, hm) = (rec.lo(m), rec.hi(m));
+                    let (nl, nh) = rec.noises(xs);
                     let old = old_band(r as u32);
-                    if hm < slo_v - TOUCH_MM {
+                    if hm < lo.1 - touch(nh, lo.2) {
                         bands.push(old);
-                    } else if lm > shi_v + TOUCH_MM {
+                    } else if lm > hi.1 + touch(nl, hi.2) {
                         if !placed {
-                            bands.push(OutBand { lo: slo, hi: shi });
+                            bands.push(OutBand { lo: lo.0, hi: hi.0 });
                             placed = true;
                         }
                         bands.push(old);
                     } else {
-                        if lm < slo_v {
-                            slo = old.lo;
-                            slo_v = lm;
+                        // One band. Bounds equal within rounding keep the oldest segment,
+                        // whatever the order rounding gave them here, so the next slab,
+                        // where it may be the other way round, makes the same choice and
+                        // the two can merge.
+                        let older = |a: Src, b: Src| inputs.id(a) < inputs.id(b);
+                        let (t_lo, t_hi) = (touch(nl, lo.2), touch(nh, hi.2));
+                        if lm < lo.1 - t_lo || (lm <= lo.1 + t_lo && older(old.lo, lo.0)) {
+                            lo = (old.lo, lm, nl);
                         }
-                        if hm > shi_v {
-                            shi = old.hi;
-                            shi_v = hm;
+                        if hm > hi.1 + t_hi || (hm >= hi.1 - t_hi && older(old.hi, hi.0)) {
+                            hi = (old.hi, hm, nh);
                         }
                     }
                 }
                 if !placed {
-                    bands.push(OutBand { lo: slo, hi: shi });
+                    bands.push(OutBand { lo: lo.0, hi: hi.0 });
                 }
                 emit.push(s, t, bands, &inputs, &mut self.left);
                 s = t;
@@ -1671,6 +1790,28 @@ mod tests {
             vis.points.is_empty() && hid.points.is_empty(),
             "{vis:?} {hid:?}"
         );
+    }
+
+    #[test]
+    fn copies_of_a_steep_segment_are_one_bound() {
+        // Y ~ 1e12 over an X of 3.3: copies of the segment, interpolated in different slabs,
+        // differ by rounding (ulps of 1e12, ~1e-4 mm: far more than TOUCH_MM). They must
+        // still be one bound, not bands that cross each other again and again by rounding
+        // and cut the slabs at every such crossing.
+        const B: f64 = 1e12;
+        let mut h = Horizon::new(0.01);
+        run(&mut h, &[(-10.0, 0.0), (-6.7, -11.0)], None);
+        let there = [(-10.0, -B), (-6.7, -6.7)];
+        let back = [(-6.7, -6.7), (-10.0, -B)];
+        run(&mut h, &there, None);
+        let records = h.breakpoints();
+        let covered = h.covered_at(-7.0);
+        for i in 0..6 {
+            let copy = if i % 2 == 0 { &back } else { &there };
+            assert_pieces!(run(&mut h, copy, None), vec![]);
+            assert_eq!(h.breakpoints(), records, "after copy {i}");
+        }
+        assert_eq!(h.covered_at(-7.0).len(), covered.len());
     }
 
     #[test]
