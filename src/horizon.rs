@@ -1022,10 +1022,26 @@ impl Horizon {
             }
             cover.push((r.lo0, r.hi0));
         }
+        let tol = self.tolerance;
+        // Hidden is what lies in a band of the slabs at c, somewhere deeper than the
+        // tolerance (as for monotone runs, so that a run along a bound is a tie). The
+        // zero-width slabs are earlier vertical lines (and their strips, seen edge-on): a
+        // run along one retraces it, a tie as well.
+        let (solid, deep) = if hidden_out.is_some() {
+            let mut solid = cover.clone();
+            union_intervals(&mut solid);
+            let deep: Vec<(f64, f64)> = solid
+                .iter()
+                .filter(|&&(l, h)| l + tol < h - tol)
+                .map(|&(l, h)| (l + tol, h - tol))
+                .collect();
+            (solid, deep)
+        } else {
+            (Vec::new(), Vec::new())
+        };
         cover.extend_from_slice(&zero);
         union_intervals(&mut cover);
 
-        let tol = self.tolerance;
         let expanded: Vec<(f64, f64)> = cover.iter().map(|&(l, h)| (l - tol, h + tol)).collect();
         let mut pieces = Pieces::new(out);
         let mut hidden_pieces = hidden_out.map(Pieces::new);
@@ -1039,7 +1055,8 @@ impl Horizon {
             } else {
                 (y0.min(hlo), y1)
             };
-            let mut seen: Vec<(f64, f64)> = Vec::new();
+            // Within the hull the run goes back over itself: a tie, neither seen nor hidden
+            // (as a monotone run that turns back runs along the bound its way there made).
             if (y1 > y0 && s1 > s0) || (y1 < y0 && s1 < s0) {
                 for (a, b) in outside_1d(s0, s1, &cover) {
                     let significant = !outside_1d(a, b, &expanded).is_empty();
@@ -1049,18 +1066,14 @@ impl Horizon {
                         Kind::Visible
                     };
                     pieces.add(DVec2::new(c, a), DVec2::new(c, b), significant, false, kind);
-                    seen.push(if a < b { (a, b) } else { (b, a) });
                 }
-            }
-            if let Some(hp) = hidden_pieces.as_mut() {
-                for (a, b) in outside_1d(y0, y1, &seen) {
-                    hp.add(
-                        DVec2::new(c, a),
-                        DVec2::new(c, b),
-                        true,
-                        false,
-                        Kind::Hidden,
-                    );
+                if let Some(hp) = hidden_pieces.as_mut() {
+                    for (a, b) in inside_1d(s0, s1, &solid) {
+                        let (l, h) = if a < b { (a, b) } else { (b, a) };
+                        let significant = deep.iter().any(|&(dl, dh)| l < dh && h > dl);
+                        let (pa, pb) = (DVec2::new(c, a), DVec2::new(c, b));
+                        hp.add(pa, pb, significant, false, Kind::Hidden);
+                    }
                 }
             }
             hlo = hlo.min(y1);
@@ -1268,6 +1281,27 @@ fn outside_1d(s0: f64, s1: f64, cover: &[(f64, f64)]) -> Vec<(f64, f64)> {
     }
     if at < hi {
         out.push((at, hi));
+    }
+    if s0 > s1 {
+        out.reverse();
+        for p in &mut out {
+            *p = (p.1, p.0);
+        }
+    }
+    out
+}
+
+/// The parts of the 1-D segment from `s0` to `s1` (either direction) inside the sorted,
+/// disjoint closed intervals `cover`, of positive length, in the order of travel.
+fn inside_1d(s0: f64, s1: f64, cover: &[(f64, f64)]) -> Vec<(f64, f64)> {
+    let (lo, hi) = if s0 <= s1 { (s0, s1) } else { (s1, s0) };
+    let mut out: Vec<(f64, f64)> = Vec::new();
+    for &(a, b) in cover {
+        // Compared, not `max`/`min`ed, so that a NaN bound drops the interval.
+        let (x, y) = (if a > lo { a } else { lo }, if b < hi { b } else { hi });
+        if a <= hi && b >= lo && x < y {
+            out.push((x, y));
+        }
     }
     if s0 > s1 {
         out.reverse();
@@ -1812,6 +1846,81 @@ mod tests {
             assert_eq!(h.breakpoints(), records, "after copy {i}");
         }
         assert_eq!(h.covered_at(-7.0).len(), covered.len());
+    }
+
+    /// `line` processed with hidden pieces wanted: (visible pieces, hidden pieces).
+    fn run_hidden(h: &mut Horizon, line: &[(f64, f64)]) -> (PieceBuf, PieceBuf) {
+        let (mut vis, mut hid) = (PieceBuf::default(), PieceBuf::default());
+        h.process_into(&pl(line), &[], &mut vis, Some(&mut hid));
+        assert!(hid.kinds.iter().all(|&k| k == Kind::Hidden), "{hid:?}");
+        (vis, hid)
+    }
+
+    fn tuples(buf: &PieceBuf) -> Vec<Vec<(f64, f64)>> {
+        buf.pieces()
+            .map(|p| p.iter().map(|v| (v.x, v.y)).collect())
+            .collect()
+    }
+
+    #[test]
+    fn a_vertical_retrace_is_a_tie() {
+        // The way back lies on the way there: neither drawn again nor hidden, as for the
+        // horizontal [(0,0), (10,0), (0,0)].
+        for (line, tol) in [
+            [(0.0, 0.0), (0.0, -1.0), (0.0, 0.0)],
+            [(0.0, 0.0), (10.0, 0.0), (0.0, 0.0)],
+        ]
+        .iter()
+        .map(|l| (l, 0.01))
+        {
+            let (vis, hid) = run_hidden(&mut Horizon::new(tol), line);
+            assert_eq!(tuples(&vis), vec![line[..2].to_vec()]);
+            assert!(hid.points.is_empty(), "{line:?}, tolerance {tol}: {hid:?}");
+        }
+        // Going back by rounding: no piece repeats a point (once the hidden piece was
+        // [(x,-10), (x,-8.000000000000004), (x,-8.000000000000004)]).
+        let x = 1e12;
+        let line = [
+            (x, -8.000000000000004),
+            (x, -10.0),
+            (x, -8.0),
+            (x, -8.000000000000004),
+        ];
+        let (vis, hid) = run_hidden(&mut Horizon::new(0.01), &line);
+        assert!(hid.points.is_empty(), "{hid:?}");
+        for p in vis.pieces() {
+            assert!(p.windows(2).all(|w| w[0] != w[1]), "{p:?}");
+        }
+    }
+
+    #[test]
+    fn vertical_runs_inside_a_band_are_hidden_once() {
+        let h = band_0_2();
+        // Up, back (over itself), up again: hidden once, as one piece.
+        let (vis, hid) = run_hidden(
+            &mut h.clone(),
+            &[(5.0, 0.5), (5.0, 1.5), (5.0, 1.0), (5.0, 1.8)],
+        );
+        assert!(vis.points.is_empty(), "{vis:?}");
+        assert_eq!(tuples(&hid), vec![vec![(5.0, 0.5), (5.0, 1.5), (5.0, 1.8)]]);
+        // Along the bound, within the tolerance of it: a tie.
+        let (vis, hid) = run_hidden(&mut h.clone(), &[(5.0, 1.995), (5.0, 2.0)]);
+        assert!(
+            vis.points.is_empty() && hid.points.is_empty(),
+            "{vis:?} {hid:?}"
+        );
+        // Out of the band: seen from the bound on, hidden up to it.
+        let (vis, hid) = run_hidden(&mut h.clone(), &[(5.0, 1.0), (5.0, 3.0)]);
+        assert_eq!(tuples(&vis), vec![vec![(5.0, 2.0), (5.0, 3.0)]]);
+        assert_eq!(tuples(&hid), vec![vec![(5.0, 1.0), (5.0, 2.0)]]);
+        // Along an earlier vertical line at the same X: it retraces that one, a tie too.
+        let mut h = h;
+        run(&mut h, &[(20.0, 0.0), (20.0, 5.0)], None);
+        let (vis, hid) = run_hidden(&mut h, &[(20.0, 1.0), (20.0, 4.0)]);
+        assert!(
+            vis.points.is_empty() && hid.points.is_empty(),
+            "{vis:?} {hid:?}"
+        );
     }
 
     #[test]
