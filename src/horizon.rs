@@ -1171,15 +1171,15 @@ fn visible_in(
                     let el = tol * secant((r.lo1 - r.lo0) / w);
                     let (lu, lv, hu, hv) = (r.lo(hs), r.lo(he), r.hi(hs), r.hi(he));
                     let (ps, pe) = (lerp(u, v, pu, pv, hs), lerp(u, v, pu, pv, he));
-                    inside(
-                        hs,
-                        he,
-                        ps - (hu - eh),
-                        pe - (hv - eh),
-                        (lu + el) - ps,
-                        (lv + el) - pe,
-                    )
-                    .is_some()
+                    let (a0, a1) = (ps - (hu - eh), pe - (hv - eh));
+                    let (b0, b1) = ((lu + el) - ps, (lv + el) - pe);
+                    // Deeper than the tolerance, strictly: for linear functions that is so
+                    // at the middle of where both are <= 0 unless one is 0 all along there,
+                    // as on a bound with tolerance 0 (a line along its own way there).
+                    inside(hs, he, a0, a1, b0, b1).is_some_and(|(s, e)| {
+                        let m = 0.5 * (s + e);
+                        lerp(hs, he, a0, a1, m) < 0.0 && lerp(hs, he, b0, b1, m) < 0.0
+                    })
                 });
                 hp.add(at(hs), at(he), deep, he == v && !v_is_vertex, Kind::Hidden);
             }
@@ -1871,7 +1871,7 @@ mod tests {
             [(0.0, 0.0), (10.0, 0.0), (0.0, 0.0)],
         ]
         .iter()
-        .map(|l| (l, 0.01))
+        .flat_map(|l| [(l, 0.01), (l, 0.0)])
         {
             let (vis, hid) = run_hidden(&mut Horizon::new(tol), line);
             assert_eq!(tuples(&vis), vec![line[..2].to_vec()]);
@@ -1921,6 +1921,24 @@ mod tests {
             vis.points.is_empty() && hid.points.is_empty(),
             "{vis:?} {hid:?}"
         );
+    }
+
+    #[test]
+    fn with_tolerance_zero_only_what_is_inside_is_hidden() {
+        let mut h = Horizon::new(0.0);
+        let l0 = [(0.0, 0.0), (10.0, 0.0)];
+        run(&mut h, &l0, None);
+        run(&mut h, &[(0.0, 2.0), (10.0, 2.0)], Some(&l0));
+        let (_, hid) = run_hidden(&mut h.clone(), &[(0.0, 1.0), (10.0, 1.0)]);
+        assert_eq!(tuples(&hid), vec![vec![(0.0, 1.0), (10.0, 1.0)]]);
+        // On a bound: a tie, even without a tolerance to be within.
+        let (vis, hid) = run_hidden(&mut h.clone(), &[(0.0, 2.0), (10.0, 2.0)]);
+        assert!(
+            vis.points.is_empty() && hid.points.is_empty(),
+            "{vis:?} {hid:?}"
+        );
+        let (_, hid) = run_hidden(&mut h, &[(5.0, 1.0), (5.0, 2.0)]);
+        assert_eq!(tuples(&hid), vec![vec![(5.0, 1.0), (5.0, 2.0)]]);
     }
 
     #[test]
