@@ -146,6 +146,7 @@ fn retrace_within_rounding_is_not_drawn_twice() {
     );
 }
 
+/// Failed at d994144, passes at 3bf1cdd; kept as a guard.
 /// regressions/engine/README.md, hidden vertical retrace
 #[test]
 fn vertical_retrace_is_not_reported_hidden() {
@@ -166,6 +167,7 @@ fn vertical_retrace_is_not_reported_hidden() {
     );
 }
 
+/// Failed at d994144, passes at 3bf1cdd; kept as a guard.
 /// regressions/engine/hidden-vertical-retrace
 #[test]
 fn hidden_pieces_repeat_no_point() {
@@ -186,7 +188,8 @@ fn hidden_pieces_repeat_no_point() {
     }
 }
 
-/// regressions/engine/README.md, silhouette blow-up
+/// Failed at d994144 (101,618 band records), passes at 6da9a8e (198); kept as a guard.
+/// regressions/engine/README.md, silhouette blow-up (the input: regressions/engine/silhouette-blowup)
 #[test]
 fn silhouette_stays_within_its_combinatorial_bound() {
     const B: f64 = 1e12;
