@@ -189,7 +189,7 @@ fn hidden_pieces_repeat_no_point() {
 }
 
 /// Failed at d994144 (101,618 band records), passes at 6da9a8e (198); kept as a guard.
-/// regressions/engine/README.md, silhouette blow-up (the input: regressions/engine/silhouette-blowup)
+/// regressions/engine/README.md, silhouette blow-up (input: regressions/engine/silhouette-blowup)
 #[test]
 fn silhouette_stays_within_its_combinatorial_bound() {
     const B: f64 = 1e12;
