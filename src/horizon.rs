@@ -98,15 +98,6 @@ impl Rec {
     fn hi(&self, x: f64) -> f64 {
         lerp(self.x0, self.x1, self.hi0, self.hi1, x)
     }
-    /// The rounding scales (see [`noise`]) of the lower and the upper bound.
-    #[inline]
-    fn noises(&self, x_scale: f64) -> (f64, f64) {
-        let per_w = x_scale / (self.x1 - self.x0);
-        (
-            noise(self.lo0, self.lo1, self.lo1 - self.lo0, per_w),
-            noise(self.hi0, self.hi1, self.hi1 - self.hi0, per_w),
-        )
-    }
     fn same_slab(&self, o: &Rec) -> bool {
         self.x0 == o.x0 && self.x1 == o.x1
     }
@@ -220,39 +211,6 @@ impl Inputs<'_> {
             Src::Anchor(j) => self.anchor_id + j as u64,
         }
     }
-}
-
-/// The rounding scale (see [`noise`]) of one segment of a polyline, remembered while the
-/// sweep stays on that segment.
-#[derive(Clone, Copy)]
-struct SegNoise {
-    /// The segment it is for (`usize::MAX`: none yet).
-    at: usize,
-    n: f64,
-}
-
-impl SegNoise {
-    const NONE: SegNoise = SegNoise {
-        at: usize::MAX,
-        n: 0.0,
-    };
-
-    /// The rounding scale of segment `j` of `pts`.
-    #[inline]
-    fn get(&mut self, pts: &[DVec2], j: usize, x_scale: f64) -> f64 {
-        if self.at != j {
-            self.n = seg_noise(pts, j, x_scale);
-            self.at = j;
-        }
-        self.n
-    }
-}
-
-/// The rounding scale (see [`noise`]) of segment `j` of `pts`.
-#[inline]
-fn seg_noise(pts: &[DVec2], j: usize, x_scale: f64) -> f64 {
-    let (a, b) = (pts[j], pts[j + 1]);
-    noise(a.y, b.y, b.y - a.y, x_scale / (b.x - a.x))
 }
 
 #[inline]
@@ -418,6 +376,9 @@ pub struct Horizon {
     x_scale: f64,
     /// Buffers reused between merges.
     scratch: Scratch,
+    /// The rounding scales (see [`noise`]) of the lower and upper bound of each band of
+    /// the slab being read. Kept out of [`Scratch`], which is moved in and out per merge.
+    noises: Vec<(f64, f64)>,
 }
 
 /// Buffers of [`Horizon::merge_monotone`], kept to avoid allocating per interval.
@@ -465,6 +426,7 @@ impl Horizon {
             peak: 0,
             x_scale: 0.0,
             scratch: Scratch::default(),
+            noises: Vec::new(),
         }
     }
 
@@ -548,20 +510,16 @@ impl Horizon {
             *slot = (&a.pts[..], a.id);
         }
         let anchors = &list[..anchors.len()];
-        // An anchor's X increases, so its ends have its largest |X|. (All finite: `max`
-        // has no NaN to swallow.)
+        // An anchor's X increases, so its ends have its largest |X|. (Anchor X and the
+        // line's finite points are never NaN, so a plain comparison does.)
         let mut x_scale = self.x_scale;
         for (a, _) in anchors {
             if let (Some(p), Some(q)) = (a.first(), a.last()) {
-                x_scale = x_scale.max(p.x.abs()).max(q.x.abs());
+                for x in [p.x.abs(), q.x.abs()] {
+                    x_scale = if x > x_scale { x } else { x_scale };
+                }
             }
         }
-        for p in line {
-            if p.is_finite() {
-                x_scale = x_scale.max(p.x.abs());
-            }
-        }
-        self.x_scale = x_scale;
         let mut pts = std::mem::take(&mut self.scratch.line);
         let mut rev = std::mem::take(&mut self.scratch.rev);
         let first_of_call = out.starts.len();
@@ -572,10 +530,13 @@ impl Horizon {
             while i < line.len() && line[i].is_finite() {
                 if pts.last() != Some(&line[i]) {
                     pts.push(line[i]);
+                    let x = line[i].x.abs();
+                    x_scale = if x > x_scale { x } else { x_scale };
                 }
                 i += 1;
             }
             i += 1;
+            self.x_scale = x_scale;
             let mut r = 0;
             while r + 1 < pts.len() {
                 let dir = (pts[r + 1].x - pts[r].x).total_cmp(&0.0);
@@ -671,7 +632,7 @@ impl Horizon {
         };
         let mut j = 0usize; // current segment of the line: line[j]..line[j+1]
         let xs = self.x_scale;
-        let mut line_noise = SegNoise::NONE;
+        let mut noises = std::mem::take(&mut self.noises);
         let mut ks = [0usize; MAX_ANCHORS];
         for (kn, an) in ks.iter_mut().zip(anchors) {
             *kn = an.0.partition_point(|p| p.x <= a).saturating_sub(1);
@@ -857,11 +818,11 @@ impl Horizon {
             // they are apart by more than rounding at both ends: a "crossing" of two
             // copies of one segment is rounding, and would only cut the slab in two.
             splits.clear();
-            // `t`: how near the two may be and still be equal (see [`touch`]); computed
-            // only for a change of sign.
-            let cross = |splits: &mut Vec<f64>, du: f64, dv: f64, t: &dyn Fn() -> f64| {
+            // `na`, `nb`: the rounding scales of the two (see [`noise`]), looked at only
+            // when the sign changes.
+            let cross = |splits: &mut Vec<f64>, du: f64, dv: f64, na: f64, nb: f64| {
                 if (du < 0.0 && dv > 0.0) || (du > 0.0 && dv < 0.0) {
-                    let t = t();
+                    let t = touch(na, nb);
                     if du.abs() > t && dv.abs() > t {
                         let x = crossing(u, v, du, dv);
                         if x > u && x < v {
@@ -870,25 +831,30 @@ impl Horizon {
                     }
                 }
             };
-            let np = line_noise.get(line, j, xs);
-            let (qu, qv, nq) = if anchor_here {
-                let nq = seg_noise(anchor, k, xs);
-                (seg_at(anchor, k, u), seg_at(anchor, k, v), nq)
+            // The rounding scales over [u, v] of everything here.
+            let xs_per_w = xs / (v - u);
+            let np = noise(pu, pv, pv - pu, xs_per_w);
+            let (qu, qv) = if anchor_here {
+                (seg_at(anchor, k, u), seg_at(anchor, k, v))
             } else {
-                (pu, pv, np)
+                (pu, pv)
             };
+            let nq = noise(qu, qv, qv - qu, xs_per_w);
+            noises.clear();
             for r in group.iter() {
                 let (lu, lv, hu, hv) = (r.lo(u), r.lo(v), r.hi(u), r.hi(v));
-                let n = || r.noises(xs);
-                cross(splits, pu - lu, pv - lv, &|| touch(np, n().0));
-                cross(splits, pu - hu, pv - hv, &|| touch(np, n().1));
+                let nl = noise(lu, lv, lv - lu, xs_per_w);
+                let nh = noise(hu, hv, hv - hu, xs_per_w);
+                noises.push((nl, nh));
+                cross(splits, pu - lu, pv - lv, np, nl);
+                cross(splits, pu - hu, pv - hv, np, nh);
                 if anchor_here {
-                    cross(splits, qu - lu, qv - lv, &|| touch(nq, n().0));
-                    cross(splits, qu - hu, qv - hv, &|| touch(nq, n().1));
+                    cross(splits, qu - lu, qv - lv, nq, nl);
+                    cross(splits, qu - hu, qv - hv, nq, nh);
                 }
             }
             if anchor_here {
-                cross(splits, pu - qu, pv - qv, &|| touch(np, nq));
+                cross(splits, pu - qu, pv - qv, np, nq);
             }
             if splits.len() > 1 {
                 splits.sort_by(f64::total_cmp);
@@ -910,7 +876,7 @@ impl Horizon {
                     let qm = seg_at(anchor, k, m);
                     // Equal within rounding: the anchor (the older segment) is the lower
                     // bound, whichever side rounding put it on.
-                    if qm <= pm + touch(nq, np) {
+                    if qm < pm || qm <= pm + touch(nq, np) {
                         lo = (Src::Anchor(k as u32), qm, nq);
                     } else {
                         hi = (Src::Anchor(k as u32), qm, nq);
@@ -918,9 +884,8 @@ impl Horizon {
                 }
                 bands.clear();
                 let mut placed = false;
-                for (r, rec) in group.iter().enumerate() {
+                for (r, (rec, &(nl, nh))) in group.iter().zip(noises.iter()).enumerate() {
                     let (lm, hm) = (rec.lo(m), rec.hi(m));
-                    let (nl, nh) = rec.noises(xs);
                     let old = old_band(r as u32);
                     if hm < lo.1 - touch(nh, lo.2) {
                         bands.push(old);
@@ -956,6 +921,7 @@ impl Horizon {
         emit.flush(&mut self.left);
         sc.emit = emit;
         self.scratch = sc;
+        self.noises = noises;
     }
 
     /// Merges a vertical run at page X `points[0].x`, its points front to back.
