@@ -803,16 +803,6 @@ impl Horizon {
                     continue;
                 }
             }
-            let v_is_vertex = v == line[j + 1].x;
-            visible_in(
-                (u, v, pu, pv, v_is_vertex),
-                group,
-                tol,
-                (&mut pieces, hidden_pieces.as_mut()),
-                hidden,
-                grown,
-            );
-
             // Split [u, v] where the line or the anchor crosses a bound or each other, so
             // that the order of everything is fixed inside each sub-interval. Only where
             // they are apart by more than rounding at both ends: a "crossing" of two
@@ -856,6 +846,18 @@ impl Horizon {
             if anchor_here {
                 cross(splits, pu - qu, pv - qv, np, nq);
             }
+            // What of the line is seen, against the bands grown by the tolerance or, where
+            // that is more, by rounding.
+            let v_is_vertex = v == line[j + 1].x;
+            visible_in(
+                (u, v, pu, pv, v_is_vertex),
+                group,
+                (tol, np, &noises),
+                (&mut pieces, hidden_pieces.as_mut()),
+                hidden,
+                grown,
+            );
+
             if splits.len() > 1 {
                 splits.sort_by(f64::total_cmp);
                 splits.dedup();
@@ -1069,11 +1071,12 @@ impl Horizon {
 
 /// Finds the visible stretches of the line segment `(u, v, pu, pv, v_is_vertex)` — from
 /// `(u, pu)` to `(v, pv)`, where `v` is or is not a vertex of the line — against the
-/// bands of `group` and adds them to `pieces`.
+/// bands of `group` and adds them to `pieces`. `np` and `noises` are the rounding scales
+/// of the segment and of the bands' bounds (see [`grow_by`]).
 fn visible_in(
     (u, v, pu, pv, v_is_vertex): (f64, f64, f64, f64, bool),
     group: &[Rec],
-    tol: f64,
+    (tol, np, noises): (f64, f64, &[(f64, f64)]),
     (pieces, hidden_pieces): (&mut Pieces, Option<&mut Pieces>),
     hidden: &mut Vec<(f64, f64)>,
     grown: &mut Vec<(f64, f64)>,
@@ -1086,15 +1089,13 @@ fn visible_in(
     // Exactly hidden: inside some band, bounds included.
     hidden.clear();
     grown.clear();
-    for r in group {
+    for (r, &n) in group.iter().zip(noises) {
         let (lu, lv, hu, hv) = (r.lo(u), r.lo(v), r.hi(u), r.hi(v));
         if let Some(iv) = inside(u, v, pu - hu, pv - hv, lu - pu, lv - pv) {
             hidden.push(iv);
         }
         // Grown by the tolerance, perpendicular to each bound.
-        let w = r.x1 - r.x0;
-        let eh = tol * secant((r.hi1 - r.hi0) / w);
-        let el = tol * secant((r.lo1 - r.lo0) / w);
+        let (el, eh) = grow_by(r, tol, np, n);
         if let Some(iv) = inside(u, v, pu - hu - eh, pv - hv - eh, lu - el - pu, lv - el - pv) {
             grown.push(iv);
         }
@@ -1131,10 +1132,8 @@ fn visible_in(
         // line lying on the silhouette is not drawn again as hidden.
         for &(hs, he) in hidden.iter() {
             if he > hs {
-                let deep = group.iter().any(|r| {
-                    let w = r.x1 - r.x0;
-                    let eh = tol * secant((r.hi1 - r.hi0) / w);
-                    let el = tol * secant((r.lo1 - r.lo0) / w);
+                let deep = group.iter().zip(noises).any(|(r, &n)| {
+                    let (el, eh) = grow_by(r, tol, np, n);
                     let (lu, lv, hu, hv) = (r.lo(hs), r.lo(he), r.hi(hs), r.hi(he));
                     let (ps, pe) = (lerp(u, v, pu, pv, hs), lerp(u, v, pu, pv, he));
                     let (a0, a1) = (ps - (hu - eh), pe - (hv - eh));
@@ -1151,6 +1150,21 @@ fn visible_in(
             }
         }
     }
+}
+
+/// How far, vertically, the lower and the upper bound of `r` are grown (or shrunk) for
+/// the tolerance `tol`: `tol` perpendicular to the bound, but at least as far as a line of
+/// rounding scale `np` can be from it and still be equal to it (see [`touch`]), given the
+/// bounds' rounding scales `(nl, nh)`. Below that, the silhouette may have kept an older
+/// bound in place of the line (a tie), so the line must not count as seen there either.
+#[inline]
+fn grow_by(r: &Rec, tol: f64, np: f64, (nl, nh): (f64, f64)) -> (f64, f64) {
+    let w = r.x1 - r.x0;
+    let el = tol * secant((r.lo1 - r.lo0) / w);
+    let eh = tol * secant((r.hi1 - r.hi0) / w);
+    let (tl, th) = (touch(np, nl), touch(np, nh));
+    // Compared, not `max`ed: a NaN tolerance stays NaN rather than being swallowed.
+    (if tl > el { tl } else { el }, if th > eh { th } else { eh })
 }
 
 /// Slopes closer than this (page mm per mm) are parallel: a tie. Rounding gives ties a
@@ -1905,6 +1919,34 @@ mod tests {
         );
         let (_, hid) = run_hidden(&mut h, &[(5.0, 1.0), (5.0, 2.0)]);
         assert_eq!(tuples(&hid), vec![vec![(5.0, 1.0), (5.0, 2.0)]]);
+    }
+
+    #[test]
+    fn within_rounding_of_the_silhouette_is_a_tie_even_with_tolerance_zero() {
+        // The silhouette may keep an older bound in place of a line within rounding of it
+        // (copies_of_a_steep_segment_are_one_bound), so such a line must not count as
+        // seen either: else going back over it draws it twice.
+        let e = f64::EPSILON;
+        let length = |pieces: &[Vec<(f64, f64)>]| -> f64 {
+            let d = |a: (f64, f64), b: (f64, f64)| (a.0 - b.0).hypot(a.1 - b.1);
+            pieces
+                .iter()
+                .flat_map(|p| p.windows(2))
+                .map(|w| d(w[0], w[1]))
+                .sum()
+        };
+        let mut h = Horizon::new(0.0);
+        run(&mut h, &[(-0.25, e), (1.0, e)], None);
+        // 2e-16 mm from that line: drawn at most once, nowhere twice.
+        let pieces = run(&mut h, &[(0.0, 0.0), (-0.25, 0.0), (1.0, 0.0)], None);
+        assert!(length(&pieces) <= 1.25, "{pieces:?}");
+        // Back over its own way there, to within rounding.
+        let pieces = run(
+            &mut Horizon::new(0.0),
+            &[(0.0, 1e-300), (-0.25, e), (1.0, e)],
+            None,
+        );
+        assert!(length(&pieces) <= 1.25 + 1e-12, "{pieces:?}");
     }
 
     #[test]
