@@ -119,6 +119,7 @@ fn points_stay_on_the_page_with_no_margin() {
     assert!(off.is_empty(), "off the page: {off:?}"); // [(-1.7763568394002505e-15, 0.694...)]
 }
 
+/// Failed at d994144, passes at fd885fd; kept as a guard.
 /// regressions/engine/retrace-within-rounding
 #[test]
 fn retrace_within_rounding_is_not_drawn_twice() {
@@ -186,6 +187,23 @@ fn hidden_pieces_repeat_no_point() {
             "repeated point in {p:?}"
         );
     }
+}
+
+/// Failed at 6da9a8e..d3ce450 (passed at d994144), passes at fd885fd; kept as a guard.
+/// regressions/engine/retrace-near-earlier-line
+#[test]
+fn retrace_near_an_earlier_line_is_not_drawn_twice() {
+    let mut engine = Horizon::new(0.0);
+    let e = f64::EPSILON;
+    engine.process(&pts(&[(-0.25, e), (1.0, e)]), None);
+    let pieces = engine.process(&pts(&[(0.0, 0.0), (-0.25, 0.0), (1.0, 0.0)]), None);
+    let drawn: f64 = pieces
+        .iter()
+        .flat_map(|p| p.windows(2))
+        .map(|w| w[0].distance(w[1]))
+        .sum();
+    // The way back over -0.25..0 must not be drawn a second time (it was, 1.5 mm in all).
+    assert!(drawn <= 1.25, "drawn {drawn} mm: {pieces:?}");
 }
 
 /// Failed at d994144 (101,618 band records), passes at 6da9a8e (198); kept as a guard.
