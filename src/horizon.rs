@@ -116,6 +116,32 @@ fn noise(v0: f64, v1: f64, dv: f64, x_scale_per_width: f64) -> f64 {
     v0.abs() + v1.abs() + dv.abs() * x_scale_per_width
 }
 
+/// A straight bound over the interval being merged: its values at the interval's ends
+/// and its rounding scale (see [`noise`]).
+#[derive(Debug, Clone, Copy)]
+struct Ends {
+    u: f64,
+    v: f64,
+    n: f64,
+}
+
+impl Ends {
+    fn new(u: f64, v: f64, x_scale_per_width: f64) -> Ends {
+        Ends {
+            u,
+            v,
+            n: noise(u, v, v - u, x_scale_per_width),
+        }
+    }
+
+    /// Whether the two are equal within rounding (see [`touch`]) all over the interval:
+    /// at both ends, so in between too.
+    fn same(&self, o: &Ends) -> bool {
+        let t = touch(self.n, o.n);
+        (self.u - o.u).abs() <= t && (self.v - o.v).abs() <= t
+    }
+}
+
 /// How far apart, in page millimetres, two bounds of rounding scales `na` and `nb` (see
 /// [`noise`]) may be at one page X and still be equal within rounding: [`TOUCH_ULPS`]
 /// ulps of their scales, but at least [`TOUCH_MM`].
@@ -376,9 +402,9 @@ pub struct Horizon {
     x_scale: f64,
     /// Buffers reused between merges.
     scratch: Scratch,
-    /// The rounding scales (see [`noise`]) of the lower and upper bound of each band of
-    /// the slab being read. Kept out of [`Scratch`], which is moved in and out per merge.
-    noises: Vec<(f64, f64)>,
+    /// The lower and upper bound of each band of the slab being read, over the interval
+    /// being merged. Kept out of [`Scratch`], which is moved in and out per merge.
+    ends: Vec<(Ends, Ends)>,
 }
 
 /// Buffers of [`Horizon::merge_monotone`], kept to avoid allocating per interval.
@@ -426,7 +452,7 @@ impl Horizon {
             peak: 0,
             x_scale: 0.0,
             scratch: Scratch::default(),
-            noises: Vec::new(),
+            ends: Vec::new(),
         }
     }
 
@@ -632,7 +658,7 @@ impl Horizon {
         };
         let mut j = 0usize; // current segment of the line: line[j]..line[j+1]
         let xs = self.x_scale;
-        let mut noises = std::mem::take(&mut self.noises);
+        let mut ends = std::mem::take(&mut self.ends);
         let mut ks = [0usize; MAX_ANCHORS];
         for (kn, an) in ks.iter_mut().zip(anchors) {
             *kn = an.0.partition_point(|p| p.x <= a).saturating_sub(1);
@@ -821,30 +847,30 @@ impl Horizon {
                     }
                 }
             };
-            // The rounding scales over [u, v] of everything here.
+            // Everything here over [u, v], with its rounding scale.
             let xs_per_w = xs / (v - u);
-            let np = noise(pu, pv, pv - pu, xs_per_w);
-            let (qu, qv) = if anchor_here {
-                (seg_at(anchor, k, u), seg_at(anchor, k, v))
+            let pe = Ends::new(pu, pv, xs_per_w);
+            let qe = if anchor_here {
+                Ends::new(seg_at(anchor, k, u), seg_at(anchor, k, v), xs_per_w)
             } else {
-                (pu, pv)
+                pe
             };
-            let nq = noise(qu, qv, qv - qu, xs_per_w);
-            noises.clear();
+            ends.clear();
             for r in group.iter() {
-                let (lu, lv, hu, hv) = (r.lo(u), r.lo(v), r.hi(u), r.hi(v));
-                let nl = noise(lu, lv, lv - lu, xs_per_w);
-                let nh = noise(hu, hv, hv - hu, xs_per_w);
-                noises.push((nl, nh));
-                cross(splits, pu - lu, pv - lv, np, nl);
-                cross(splits, pu - hu, pv - hv, np, nh);
-                if anchor_here {
-                    cross(splits, qu - lu, qv - lv, nq, nl);
-                    cross(splits, qu - hu, qv - hv, nq, nh);
+                let (le, he) = (
+                    Ends::new(r.lo(u), r.lo(v), xs_per_w),
+                    Ends::new(r.hi(u), r.hi(v), xs_per_w),
+                );
+                ends.push((le, he));
+                for b in [le, he] {
+                    cross(splits, pu - b.u, pv - b.v, pe.n, b.n);
+                    if anchor_here {
+                        cross(splits, qe.u - b.u, qe.v - b.v, qe.n, b.n);
+                    }
                 }
             }
             if anchor_here {
-                cross(splits, pu - qu, pv - qv, np, nq);
+                cross(splits, pu - qe.u, pv - qe.v, pe.n, qe.n);
             }
             // What of the line is seen, against the bands grown by the tolerance or, where
             // that is more, by rounding.
@@ -852,7 +878,7 @@ impl Horizon {
             visible_in(
                 (u, v, pu, pv, v_is_vertex),
                 group,
-                (tol, np, &noises),
+                (tol, pe.n, &ends),
                 (&mut pieces, hidden_pieces.as_mut()),
                 hidden,
                 grown,
@@ -871,44 +897,54 @@ impl Horizon {
                 }
                 let m = 0.5 * (s + t);
                 let pm = seg_at(line, j, m);
-                // Each bound of the new band: its source, value at m and rounding scale.
-                let mut lo = (Src::Line(j as u32), pm, np);
+                // Each bound of the new band: its source, value at m, and over [u, v].
+                let mut lo = (Src::Line(j as u32), pm, pe);
                 let mut hi = lo;
                 if anchor_here {
                     let qm = seg_at(anchor, k, m);
                     // Equal within rounding: the anchor (the older segment) is the lower
                     // bound, whichever side rounding put it on.
-                    if qm < pm || qm <= pm + touch(nq, np) {
-                        lo = (Src::Anchor(k as u32), qm, nq);
+                    if qm < pm || qe.same(&pe) {
+                        lo = (Src::Anchor(k as u32), qm, qe);
                     } else {
-                        hi = (Src::Anchor(k as u32), qm, nq);
+                        hi = (Src::Anchor(k as u32), qm, qe);
                     }
                 }
                 bands.clear();
                 let mut placed = false;
-                for (r, (rec, &(nl, nh))) in group.iter().zip(noises.iter()).enumerate() {
+                for (r, (rec, &(le, he))) in group.iter().zip(ends.iter()).enumerate() {
                     let (lm, hm) = (rec.lo(m), rec.hi(m));
                     let old = old_band(r as u32);
-                    if hm < lo.1 - touch(nh, lo.2) {
+                    if hm < lo.1 - touch(he.n, lo.2.n) {
                         bands.push(old);
-                    } else if lm > hi.1 + touch(nl, hi.2) {
+                    } else if lm > hi.1 + touch(le.n, hi.2.n) {
                         if !placed {
                             bands.push(OutBand { lo: lo.0, hi: hi.0 });
                             placed = true;
                         }
                         bands.push(old);
                     } else {
-                        // One band. Bounds equal within rounding keep the oldest segment,
-                        // whatever the order rounding gave them here, so the next slab,
-                        // where it may be the other way round, makes the same choice and
-                        // the two can merge.
+                        // One band. Bounds equal within rounding all over [u, v] keep the
+                        // oldest segment, whatever the order rounding gave them here, so
+                        // the next slab, where it may be the other way round, makes the
+                        // same choice and the two can merge. (Only all over: where they
+                        // part by more, the union must keep the outer one.)
                         let older = |a: Src, b: Src| inputs.id(a) < inputs.id(b);
-                        let (t_lo, t_hi) = (touch(nl, lo.2), touch(nh, hi.2));
-                        if lm < lo.1 - t_lo || (lm <= lo.1 + t_lo && older(old.lo, lo.0)) {
-                            lo = (old.lo, lm, nl);
+                        let replace_lo = if le.same(&lo.2) {
+                            older(old.lo, lo.0)
+                        } else {
+                            lm < lo.1
+                        };
+                        if replace_lo {
+                            lo = (old.lo, lm, le);
                         }
-                        if hm > hi.1 + t_hi || (hm >= hi.1 - t_hi && older(old.hi, hi.0)) {
-                            hi = (old.hi, hm, nh);
+                        let replace_hi = if he.same(&hi.2) {
+                            older(old.hi, hi.0)
+                        } else {
+                            hm > hi.1
+                        };
+                        if replace_hi {
+                            hi = (old.hi, hm, he);
                         }
                     }
                 }
@@ -923,7 +959,7 @@ impl Horizon {
         emit.flush(&mut self.left);
         sc.emit = emit;
         self.scratch = sc;
-        self.noises = noises;
+        self.ends = ends;
     }
 
     /// Merges a vertical run at page X `points[0].x`, its points front to back.
@@ -1071,12 +1107,12 @@ impl Horizon {
 
 /// Finds the visible stretches of the line segment `(u, v, pu, pv, v_is_vertex)` — from
 /// `(u, pu)` to `(v, pv)`, where `v` is or is not a vertex of the line — against the
-/// bands of `group` and adds them to `pieces`. `np` and `noises` are the rounding scales
-/// of the segment and of the bands' bounds (see [`grow_by`]).
+/// bands of `group` and adds them to `pieces`. `np` is the rounding scale of the segment,
+/// `ends` the bands' bounds over `[u, v]` (see [`grow_by`]).
 fn visible_in(
     (u, v, pu, pv, v_is_vertex): (f64, f64, f64, f64, bool),
     group: &[Rec],
-    (tol, np, noises): (f64, f64, &[(f64, f64)]),
+    (tol, np, ends): (f64, f64, &[(Ends, Ends)]),
     (pieces, hidden_pieces): (&mut Pieces, Option<&mut Pieces>),
     hidden: &mut Vec<(f64, f64)>,
     grown: &mut Vec<(f64, f64)>,
@@ -1089,13 +1125,13 @@ fn visible_in(
     // Exactly hidden: inside some band, bounds included.
     hidden.clear();
     grown.clear();
-    for (r, &n) in group.iter().zip(noises) {
-        let (lu, lv, hu, hv) = (r.lo(u), r.lo(v), r.hi(u), r.hi(v));
+    for (r, &(le, he)) in group.iter().zip(ends) {
+        let (lu, lv, hu, hv) = (le.u, le.v, he.u, he.v);
         if let Some(iv) = inside(u, v, pu - hu, pv - hv, lu - pu, lv - pv) {
             hidden.push(iv);
         }
         // Grown by the tolerance, perpendicular to each bound.
-        let (el, eh) = grow_by(r, tol, np, n);
+        let (el, eh) = grow_by(r, tol, np, (le.n, he.n));
         if let Some(iv) = inside(u, v, pu - hu - eh, pv - hv - eh, lu - el - pu, lv - el - pv) {
             grown.push(iv);
         }
@@ -1132,8 +1168,8 @@ fn visible_in(
         // line lying on the silhouette is not drawn again as hidden.
         for &(hs, he) in hidden.iter() {
             if he > hs {
-                let deep = group.iter().zip(noises).any(|(r, &n)| {
-                    let (el, eh) = grow_by(r, tol, np, n);
+                let deep = group.iter().zip(ends).any(|(r, &(lo, hi))| {
+                    let (el, eh) = grow_by(r, tol, np, (lo.n, hi.n));
                     let (lu, lv, hu, hv) = (r.lo(hs), r.lo(he), r.hi(hs), r.hi(he));
                     let (ps, pe) = (lerp(u, v, pu, pv, hs), lerp(u, v, pu, pv, he));
                     let (a0, a1) = (ps - (hu - eh), pe - (hv - eh));
@@ -1940,6 +1976,15 @@ mod tests {
         // 2e-16 mm from that line: drawn at most once, nowhere twice.
         let pieces = run(&mut h, &[(0.0, 0.0), (-0.25, 0.0), (1.0, 0.0)], None);
         assert!(length(&pieces) <= 1.25, "{pieces:?}");
+        // A bound within rounding of another only near one end of an interval does not
+        // replace it: the band keeps the outer one, and nothing is drawn twice.
+        let mut h = Horizon::new(0.0);
+        run(&mut h, &[(-5e-7, 0.0), (1000.0, 3.5)], None);
+        run(&mut h, &[(-6.0, 0.0), (0.0, 0.0)], None);
+        assert_pieces!(
+            run(&mut h, &[(0.0, 0.0), (-0.25, 0.0), (0.1, 0.0)], None),
+            vec![vec![(0.0, 0.0), (0.1, 0.0)]]
+        );
         // Back over its own way there, to within rounding.
         let pieces = run(
             &mut Horizon::new(0.0),
