@@ -103,17 +103,18 @@ impl Rec {
     }
 }
 
-/// The rounding scale of a straight bound, page mm, from its values `v0`, `v1` at the ends
-/// of where it is used, their difference `dv`, and `x_scale` over the width of that:
-/// |v0| + |v1| + |slope|·`x_scale`. An interpolated value is off by ulps of its segment's
-/// largest |Y| (at most |v| + 2·|slope|·`x_scale`, since `x_scale` bounds the |X| of every
-/// point so far), and an X off by an ulp moves it by |slope| ulps of |X|. Without the
-/// slope term, two copies of one steep segment (Y ~ 1e12 over an X of 3), rounded
-/// differently in different slabs, would be told apart and would cross each other again
-/// and again by rounding alone.
+/// The rounding scale of a straight bound over an interval, page mm, from its values `v0`,
+/// `v1` at the interval's ends, their difference `dv`, and `x_per_width`, the larger |X|
+/// of the ends over the interval's width: |v0| + |v1| + |slope|·|X|. A value is off by
+/// ulps of the values it was interpolated from, and an X off by an ulp moves it by |slope|
+/// ulps of |X|. Without the slope term, two copies of one steep segment (Y ~ 1e12 over an
+/// X of 3), rounded differently in different slabs, would be told apart and would cross
+/// each other again and again by rounding alone. (The |X| is the interval's own: a scale
+/// taken from the largest |X| anywhere would let one far point make every comparison
+/// coarse.)
 #[inline]
-fn noise(v0: f64, v1: f64, dv: f64, x_scale_per_width: f64) -> f64 {
-    v0.abs() + v1.abs() + dv.abs() * x_scale_per_width
+fn noise(v0: f64, v1: f64, dv: f64, x_per_width: f64) -> f64 {
+    v0.abs() + v1.abs() + dv.abs() * x_per_width
 }
 
 /// A straight bound over the interval being merged: its values at the interval's ends
@@ -126,11 +127,11 @@ struct Ends {
 }
 
 impl Ends {
-    fn new(u: f64, v: f64, x_scale_per_width: f64) -> Ends {
+    fn new(u: f64, v: f64, x_per_width: f64) -> Ends {
         Ends {
             u,
             v,
-            n: noise(u, v, v - u, x_scale_per_width),
+            n: noise(u, v, v - u, x_per_width),
         }
     }
 
@@ -397,9 +398,6 @@ pub struct Horizon {
     right: Vec<Rec>,
     /// The largest number of band records held at once.
     peak: usize,
-    /// The largest |X| of any point of a line or anchor so far, page mm: the scale of the
-    /// rounding of X (see [`touch`]).
-    x_scale: f64,
     /// Buffers reused between merges.
     scratch: Scratch,
     /// The lower and upper bound of each band of the slab being read, over the interval
@@ -450,7 +448,6 @@ impl Horizon {
             left: Vec::new(),
             right: Vec::new(),
             peak: 0,
-            x_scale: 0.0,
             scratch: Scratch::default(),
             ends: Vec::new(),
         }
@@ -536,16 +533,6 @@ impl Horizon {
             *slot = (&a.pts[..], a.id);
         }
         let anchors = &list[..anchors.len()];
-        // An anchor's X increases, so its ends have its largest |X|. (Anchor X and the
-        // line's finite points are never NaN, so a plain comparison does.)
-        let mut x_scale = self.x_scale;
-        for (a, _) in anchors {
-            if let (Some(p), Some(q)) = (a.first(), a.last()) {
-                for x in [p.x.abs(), q.x.abs()] {
-                    x_scale = if x > x_scale { x } else { x_scale };
-                }
-            }
-        }
         let mut pts = std::mem::take(&mut self.scratch.line);
         let mut rev = std::mem::take(&mut self.scratch.rev);
         let first_of_call = out.starts.len();
@@ -556,13 +543,10 @@ impl Horizon {
             while i < line.len() && line[i].is_finite() {
                 if pts.last() != Some(&line[i]) {
                     pts.push(line[i]);
-                    let x = line[i].x.abs();
-                    x_scale = if x > x_scale { x } else { x_scale };
                 }
                 i += 1;
             }
             i += 1;
-            self.x_scale = x_scale;
             let mut r = 0;
             while r + 1 < pts.len() {
                 let dir = (pts[r + 1].x - pts[r].x).total_cmp(&0.0);
@@ -657,7 +641,6 @@ impl Horizon {
             _ => a,
         };
         let mut j = 0usize; // current segment of the line: line[j]..line[j+1]
-        let xs = self.x_scale;
         let mut ends = std::mem::take(&mut self.ends);
         let mut ks = [0usize; MAX_ANCHORS];
         for (kn, an) in ks.iter_mut().zip(anchors) {
@@ -848,18 +831,18 @@ impl Horizon {
                 }
             };
             // Everything here over [u, v], with its rounding scale.
-            let xs_per_w = xs / (v - u);
-            let pe = Ends::new(pu, pv, xs_per_w);
+            let x_per_w = (if u.abs() > v.abs() { u.abs() } else { v.abs() }) / (v - u);
+            let pe = Ends::new(pu, pv, x_per_w);
             let qe = if anchor_here {
-                Ends::new(seg_at(anchor, k, u), seg_at(anchor, k, v), xs_per_w)
+                Ends::new(seg_at(anchor, k, u), seg_at(anchor, k, v), x_per_w)
             } else {
                 pe
             };
             ends.clear();
             for r in group.iter() {
                 let (le, he) = (
-                    Ends::new(r.lo(u), r.lo(v), xs_per_w),
-                    Ends::new(r.hi(u), r.hi(v), xs_per_w),
+                    Ends::new(r.lo(u), r.lo(v), x_per_w),
+                    Ends::new(r.hi(u), r.hi(v), x_per_w),
                 );
                 ends.push((le, he));
                 for b in [le, he] {
@@ -1189,16 +1172,17 @@ fn visible_in(
 }
 
 /// How far, vertically, the lower and the upper bound of `r` are grown (or shrunk) for
-/// the tolerance `tol`: `tol` perpendicular to the bound, but at least as far as a line of
-/// rounding scale `np` can be from it and still be equal to it (see [`touch`]), given the
-/// bounds' rounding scales `(nl, nh)`. Below that, the silhouette may have kept an older
-/// bound in place of the line (a tie), so the line must not count as seen there either.
+/// the tolerance `tol`: `tol` perpendicular to the bound, but at least twice as far as a
+/// line of rounding scale `np` can be from it and still be equal to it (see [`touch`]),
+/// given the bounds' rounding scales `(nl, nh)`. The silhouette may have kept an older
+/// bound in place of one within rounding of it (a tie), and a line along that one is
+/// within rounding of it in turn: it must not count as seen either.
 #[inline]
 fn grow_by(r: &Rec, tol: f64, np: f64, (nl, nh): (f64, f64)) -> (f64, f64) {
     let w = r.x1 - r.x0;
     let el = tol * secant((r.lo1 - r.lo0) / w);
     let eh = tol * secant((r.hi1 - r.hi0) / w);
-    let (tl, th) = (touch(np, nl), touch(np, nh));
+    let (tl, th) = (2.0 * touch(np, nl), 2.0 * touch(np, nh));
     // Compared, not `max`ed: a NaN tolerance stays NaN rather than being swallowed.
     (if tl > el { tl } else { el }, if th > eh { th } else { eh })
 }
