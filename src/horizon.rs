@@ -861,7 +861,7 @@ impl Horizon {
             visible_in(
                 (u, v, pu, pv, v_is_vertex),
                 group,
-                (tol, pe.n, &ends),
+                (tol, pe, &ends),
                 (&mut pieces, hidden_pieces.as_mut()),
                 hidden,
                 grown,
@@ -1090,12 +1090,12 @@ impl Horizon {
 
 /// Finds the visible stretches of the line segment `(u, v, pu, pv, v_is_vertex)` — from
 /// `(u, pu)` to `(v, pv)`, where `v` is or is not a vertex of the line — against the
-/// bands of `group` and adds them to `pieces`. `np` is the rounding scale of the segment,
-/// `ends` the bands' bounds over `[u, v]` (see [`grow_by`]).
+/// bands of `group` and adds them to `pieces`. `pe` is the segment and `ends` are the
+/// bands' bounds over `[u, v]`, with their rounding scales (see [`grow_by`]).
 fn visible_in(
     (u, v, pu, pv, v_is_vertex): (f64, f64, f64, f64, bool),
     group: &[Rec],
-    (tol, np, ends): (f64, f64, &[(Ends, Ends)]),
+    (tol, pe, ends): (f64, Ends, &[(Ends, Ends)]),
     (pieces, hidden_pieces): (&mut Pieces, Option<&mut Pieces>),
     hidden: &mut Vec<(f64, f64)>,
     grown: &mut Vec<(f64, f64)>,
@@ -1114,7 +1114,7 @@ fn visible_in(
             hidden.push(iv);
         }
         // Grown by the tolerance, perpendicular to each bound.
-        let (el, eh) = grow_by(r, tol, np, (le.n, he.n));
+        let (el, eh) = grow_by(r, tol, pe.n, (le.n, he.n));
         if let Some(iv) = inside(u, v, pu - hu - eh, pv - hv - eh, lu - el - pu, lv - el - pv) {
             grown.push(iv);
         }
@@ -1132,8 +1132,13 @@ fn visible_in(
             // A stretch wholly within the tolerance that runs along the nearest bound (a
             // tie) is not seen: which side of the bound rounding put it on must not decide
             // whether it is drawn. One that crosses the bound at an angle is the approach
-            // to an exact crossing and belongs to the piece it leads to.
-            if !significant && runs_along(group, (u, v, pu, pv), m, pm) {
+            // to an exact crossing and belongs to the piece it leads to. A line equal to
+            // a bound within rounding all over the interval is a tie whatever the slopes:
+            // the silhouette may have kept that bound for it (or for a line along it).
+            if !significant
+                && (runs_along(group, (u, v, pu, pv), m, pm)
+                    || ends.iter().any(|(lo, hi)| pe.same(lo) || pe.same(hi)))
+            {
                 s = s.max(he);
                 continue;
             }
@@ -1152,7 +1157,7 @@ fn visible_in(
         for &(hs, he) in hidden.iter() {
             if he > hs {
                 let deep = group.iter().zip(ends).any(|(r, &(lo, hi))| {
-                    let (el, eh) = grow_by(r, tol, np, (lo.n, hi.n));
+                    let (el, eh) = grow_by(r, tol, pe.n, (lo.n, hi.n));
                     let (lu, lv, hu, hv) = (r.lo(hs), r.lo(he), r.hi(hs), r.hi(he));
                     let (ps, pe) = (lerp(u, v, pu, pv, hs), lerp(u, v, pu, pv, he));
                     let (a0, a1) = (ps - (hu - eh), pe - (hv - eh));
@@ -1969,6 +1974,21 @@ mod tests {
             run(&mut h, &[(0.0, 0.0), (-0.25, 0.0), (0.1, 0.0)], None),
             vec![vec![(0.0, 0.0), (0.1, 0.0)]]
         );
+        // Where the silhouette kept an older bound for a line within rounding of it,
+        // going back over that line is a tie too, though its slope differs from the
+        // bound's (here by 1.5e-6, more than TIE_SLOPE).
+        let mut h = Horizon::new(0.0);
+        run(
+            &mut h,
+            &[(5.5, -9.7), (8.0, 0.0), (7.5, -7.56e-7), (10.0, -7.56e-7)],
+            None,
+        );
+        let pieces = run(
+            &mut h,
+            &[(6.75, 0.0), (8.0, 0.0), (7.75, 0.0), (9.0, 0.0)],
+            None,
+        );
+        assert!(length(&pieces) <= 2.25, "{pieces:?}");
         // Back over its own way there, to within rounding.
         let pieces = run(
             &mut Horizon::new(0.0),
