@@ -1947,6 +1947,19 @@ mod tests {
     }
 
     #[test]
+    fn a_far_point_does_not_coarsen_the_rounding() {
+        // The rounding scale is that of the X where values are compared: a line at
+        // x = 1e12 does not make lines 0.001 mm apart near x = 0 equal (with the largest
+        // |X| so far as the scale, the second one was taken for the first, not drawn).
+        let mut h = Horizon::new(0.0);
+        run(&mut h, &[(1e12, 5.0), (1e12 + 1.0, 5.0)], None);
+        run(&mut h, &[(0.0, 0.0), (1.0, 10.0)], None);
+        let second = [(0.0, 0.001), (1.0, 10.001)];
+        assert_pieces!(run(&mut h, &second, None), vec![second.to_vec()]);
+        assert_eq!(h.covered_at(0.5), vec![(5.0, 5.0), (5.001, 5.001)]);
+    }
+
+    #[test]
     fn within_rounding_of_the_silhouette_is_a_tie_even_with_tolerance_zero() {
         // The silhouette may keep an older bound in place of a line within rounding of it
         // (copies_of_a_steep_segment_are_one_bound), so such a line must not count as
