@@ -189,7 +189,7 @@ fn hidden_pieces_repeat_no_point() {
     }
 }
 
-/// Failed at 6da9a8e..d3ce450 (passed at d994144), passes at fd885fd; kept as a guard.
+/// Found at d3ce450 (passed at d994144), passes at fd885fd; kept as a guard.
 /// regressions/engine/retrace-near-earlier-line
 #[test]
 fn retrace_near_an_earlier_line_is_not_drawn_twice() {
@@ -206,7 +206,55 @@ fn retrace_near_an_earlier_line_is_not_drawn_twice() {
     assert!(drawn <= 1.25, "drawn {drawn} mm: {pieces:?}");
 }
 
-/// Failed at d994144 (101,618 band records), passes at 6da9a8e (198); kept as a guard.
+fn drawn_length(pieces: &[Vec<DVec2>]) -> f64 {
+    pieces
+        .iter()
+        .flat_map(|p| p.windows(2))
+        .map(|w| w[0].distance(w[1]))
+        .sum()
+}
+
+/// Found at 8d79376 (passed at d994144), passes at e08868a; kept as a guard.
+/// regressions/engine/tie-only-near-one-end
+#[test]
+fn a_tie_near_one_end_only_keeps_the_outer_bound() {
+    let mut engine = Horizon::new(0.0);
+    engine.process(&pts(&[(-5e-7, 0.0), (1000.0, 3.5)]), None);
+    engine.process(&pts(&[(-6.0, 0.0), (0.0, 0.0)]), None);
+    let pieces = engine.process(&pts(&[(0.0, 0.0), (-0.25, 0.0), (0.1, 0.0)]), None);
+    // Once [(0,0), (-5e-7,0), (0.1,0)]: the way back over -5e-7..0 drawn again.
+    assert!(drawn_length(&pieces) <= 0.1 + 1e-12, "{pieces:?}");
+}
+
+/// Found at e08868a (passed at d994144), passes at ebf9d14; kept as a guard.
+/// regressions/engine/far-point-coarsens-touch
+#[test]
+fn a_far_point_does_not_coarsen_the_rounding() {
+    let mut engine = Horizon::new(0.0);
+    engine.process(&pts(&[(1e12, 5.0), (1e12 + 1.0, 5.0)]), None);
+    engine.process(&pts(&[(0.0, 0.0), (1.0, 10.0)]), None);
+    // 0.001 mm from the line before: seen (it was taken for that line).
+    let pieces = engine.process(&pts(&[(0.0, 0.001), (1.0, 10.001)]), None);
+    assert_eq!(pieces.len(), 1, "{pieces:?}");
+}
+
+/// Found at ebf9d14 (passed at d994144), passes at e414fc3; kept as a guard.
+/// regressions/engine/retrace-along-kept-bound
+#[test]
+fn retrace_along_a_kept_bound_is_not_drawn_twice() {
+    let mut engine = Horizon::new(0.0);
+    let first = pts(&[(5.5, -9.7), (8.0, 0.0), (7.5, -7.56e-7), (10.0, -7.56e-7)]);
+    engine.process(&first, None);
+    let pieces = engine.process(
+        &pts(&[(6.75, 0.0), (8.0, 0.0), (7.75, 0.0), (9.0, 0.0)]),
+        None,
+    );
+    // Was 2.25 + 2e-7 mm: 6.75..8 and 7.9999998..9.
+    assert!(drawn_length(&pieces) <= 2.25, "{pieces:?}");
+}
+
+/// Failed at d994144 (101,618 band records), passes since 6da9a8e (217 at e414fc3); kept as a
+/// guard.
 /// regressions/engine/README.md, silhouette blow-up (input: regressions/engine/silhouette-blowup)
 #[test]
 fn silhouette_stays_within_its_combinatorial_bound() {
