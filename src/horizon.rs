@@ -50,6 +50,15 @@ pub const DEFAULT_TOLERANCE_MM: f64 = 0.01;
 /// million times below anything a plotter can draw.
 pub const TOUCH_MM: f64 = 1e-9;
 
+/// Bound values closer than this many ulps of their rounding scale (see [`noise`]) are
+/// equal within rounding ([`touch`]); where coordinates are large or bounds steep this takes
+/// over from [`TOUCH_MM`], which is absolute. A bound's value is interpolated from values
+/// that were themselves interpolated, once per time its slab was split, each time with an
+/// error of an ulp or two of that scale: 64 ulps leave room for a few dozen generations. On
+/// a page (|X|, |Y| ≤ 300 mm) 64 ulps exceed [`TOUCH_MM`] only for bounds steeper than
+/// about 100; at Y ~ 1e12 they are 0.03 mm and more.
+pub const TOUCH_ULPS: f64 = 64.0;
+
 /// Pieces whose ends are closer than this, in page millimetres, meet: one continues the
 /// other. Crossings computed at the two ends of a shared vertex can differ by rounding.
 pub const JOIN_MM: f64 = 1e-9;
@@ -91,6 +100,60 @@ impl Rec {
     }
     fn same_slab(&self, o: &Rec) -> bool {
         self.x0 == o.x0 && self.x1 == o.x1
+    }
+}
+
+/// The rounding scale of a straight bound over an interval, page mm, from its values `v0`,
+/// `v1` at the interval's ends, their difference `dv`, and `x_per_width`, the larger |X|
+/// of the ends over the interval's width: |v0| + |v1| + |slope|·|X|. A value is off by
+/// ulps of the values it was interpolated from, and an X off by an ulp moves it by |slope|
+/// ulps of |X|. Without the slope term, two copies of one steep segment (Y ~ 1e12 over an
+/// X of 3), rounded differently in different slabs, would be told apart and would cross
+/// each other again and again by rounding alone. (The |X| is the interval's own: a scale
+/// taken from the largest |X| anywhere would let one far point make every comparison
+/// coarse.)
+#[inline]
+fn noise(v0: f64, v1: f64, dv: f64, x_per_width: f64) -> f64 {
+    v0.abs() + v1.abs() + dv.abs() * x_per_width
+}
+
+/// A straight bound over the interval being merged: its values at the interval's ends
+/// and its rounding scale (see [`noise`]).
+#[derive(Debug, Clone, Copy)]
+struct Ends {
+    u: f64,
+    v: f64,
+    n: f64,
+}
+
+impl Ends {
+    fn new(u: f64, v: f64, x_per_width: f64) -> Ends {
+        Ends {
+            u,
+            v,
+            n: noise(u, v, v - u, x_per_width),
+        }
+    }
+
+    /// Whether the two are equal within rounding (see [`touch`]) all over the interval:
+    /// at both ends, so in between too.
+    fn same(&self, o: &Ends) -> bool {
+        let t = touch(self.n, o.n);
+        (self.u - o.u).abs() <= t && (self.v - o.v).abs() <= t
+    }
+}
+
+/// How far apart, in page millimetres, two bounds of rounding scales `na` and `nb` (see
+/// [`noise`]) may be at one page X and still be equal within rounding: [`TOUCH_ULPS`]
+/// ulps of their scales, but at least [`TOUCH_MM`].
+#[inline]
+fn touch(na: f64, nb: f64) -> f64 {
+    let n = TOUCH_ULPS * f64::EPSILON * (na + nb);
+    // A NaN (from an overflowed slope, outside the page domain) keeps the floor.
+    if n > TOUCH_MM {
+        n
+    } else {
+        TOUCH_MM
     }
 }
 
@@ -337,6 +400,9 @@ pub struct Horizon {
     peak: usize,
     /// Buffers reused between merges.
     scratch: Scratch,
+    /// The lower and upper bound of each band of the slab being read, over the interval
+    /// being merged. Kept out of [`Scratch`], which is moved in and out per merge.
+    ends: Vec<(Ends, Ends)>,
 }
 
 /// Buffers of [`Horizon::merge_monotone`], kept to avoid allocating per interval.
@@ -383,6 +449,7 @@ impl Horizon {
             right: Vec::new(),
             peak: 0,
             scratch: Scratch::default(),
+            ends: Vec::new(),
         }
     }
 
@@ -409,7 +476,7 @@ impl Horizon {
             .chain(self.right.iter().rev())
             .map(|r| {
                 format!(
-                    "[{:.4} {:.4}] lo {:.4}..{:.4} #{} hi {:.4}..{:.4} #{}\n",
+                    "[{:?} {:?}] lo {:?}..{:?} #{} hi {:?}..{:?} #{}\n",
                     r.x0, r.x1, r.lo0, r.lo1, r.lo_id, r.hi0, r.hi1, r.hi_id
                 )
             })
@@ -574,6 +641,7 @@ impl Horizon {
             _ => a,
         };
         let mut j = 0usize; // current segment of the line: line[j]..line[j+1]
+        let mut ends = std::mem::take(&mut self.ends);
         let mut ks = [0usize; MAX_ANCHORS];
         for (kn, an) in ks.iter_mut().zip(anchors) {
             *kn = an.0.partition_point(|p| p.x <= a).saturating_sub(1);
@@ -718,6 +786,11 @@ impl Horizon {
                 let at_u = DVec2::new(u, pu);
                 let at_v = DVec2::new(v, pv);
                 let j32 = j as u32;
+                // These decide by the tolerance alone, not by rounding (see [`touch`]), to
+                // stay cheap: with a tolerance below the rounding, a line within rounding of
+                // the bound can become the bound here where the general path would keep the
+                // old one. Nothing is cut here, so at worst a breakpoint that could have
+                // merged stays.
                 if q_in && pu < lu && pv < lv && (lu - pu > el || lv - pv > el) {
                     pieces.add(at_u, at_v, true, !v_is_vertex, Kind::Visible);
                     let band = OutBand {
@@ -739,44 +812,61 @@ impl Horizon {
                     continue;
                 }
             }
+            // Split [u, v] where the line or the anchor crosses a bound or each other, so
+            // that the order of everything is fixed inside each sub-interval. Only where
+            // they are apart by more than rounding at both ends: a "crossing" of two
+            // copies of one segment is rounding, and would only cut the slab in two.
+            splits.clear();
+            // `na`, `nb`: the rounding scales of the two (see [`noise`]), looked at only
+            // when the sign changes.
+            let cross = |splits: &mut Vec<f64>, du: f64, dv: f64, na: f64, nb: f64| {
+                if (du < 0.0 && dv > 0.0) || (du > 0.0 && dv < 0.0) {
+                    let t = touch(na, nb);
+                    if du.abs() > t && dv.abs() > t {
+                        let x = crossing(u, v, du, dv);
+                        if x > u && x < v {
+                            splits.push(x);
+                        }
+                    }
+                }
+            };
+            // Everything here over [u, v], with its rounding scale.
+            let x_per_w = (if u.abs() > v.abs() { u.abs() } else { v.abs() }) / (v - u);
+            let pe = Ends::new(pu, pv, x_per_w);
+            let qe = if anchor_here {
+                Ends::new(seg_at(anchor, k, u), seg_at(anchor, k, v), x_per_w)
+            } else {
+                pe
+            };
+            ends.clear();
+            for r in group.iter() {
+                let (le, he) = (
+                    Ends::new(r.lo(u), r.lo(v), x_per_w),
+                    Ends::new(r.hi(u), r.hi(v), x_per_w),
+                );
+                ends.push((le, he));
+                for b in [le, he] {
+                    cross(splits, pu - b.u, pv - b.v, pe.n, b.n);
+                    if anchor_here {
+                        cross(splits, qe.u - b.u, qe.v - b.v, qe.n, b.n);
+                    }
+                }
+            }
+            if anchor_here {
+                cross(splits, pu - qe.u, pv - qe.v, pe.n, qe.n);
+            }
+            // What of the line is seen, against the bands grown by the tolerance or, where
+            // that is more, by rounding.
             let v_is_vertex = v == line[j + 1].x;
             visible_in(
                 (u, v, pu, pv, v_is_vertex),
                 group,
-                tol,
+                (tol, pe, &ends),
                 (&mut pieces, hidden_pieces.as_mut()),
                 hidden,
                 grown,
             );
 
-            // Split [u, v] where the line or the anchor crosses a bound or each other, so
-            // that the order of everything is fixed inside each sub-interval.
-            splits.clear();
-            let cross = |splits: &mut Vec<f64>, du: f64, dv: f64| {
-                if (du < 0.0 && dv > 0.0) || (du > 0.0 && dv < 0.0) {
-                    let x = crossing(u, v, du, dv);
-                    if x > u && x < v {
-                        splits.push(x);
-                    }
-                }
-            };
-            let (qu, qv) = if anchor_here {
-                (seg_at(anchor, k, u), seg_at(anchor, k, v))
-            } else {
-                (pu, pv)
-            };
-            for r in group.iter() {
-                let (lu, lv, hu, hv) = (r.lo(u), r.lo(v), r.hi(u), r.hi(v));
-                cross(splits, pu - lu, pv - lv);
-                cross(splits, pu - hu, pv - hv);
-                if anchor_here {
-                    cross(splits, qu - lu, qv - lv);
-                    cross(splits, qu - hu, qv - hv);
-                }
-            }
-            if anchor_here {
-                cross(splits, pu - qu, pv - qv);
-            }
             if splits.len() > 1 {
                 splits.sort_by(f64::total_cmp);
                 splits.dedup();
@@ -790,44 +880,59 @@ impl Horizon {
                 }
                 let m = 0.5 * (s + t);
                 let pm = seg_at(line, j, m);
-                let (mut slo, mut shi) = (Src::Line(j as u32), Src::Line(j as u32));
-                let (mut slo_v, mut shi_v) = (pm, pm);
+                // Each bound of the new band: its source, value at m, and over [u, v].
+                let mut lo = (Src::Line(j as u32), pm, pe);
+                let mut hi = lo;
                 if anchor_here {
                     let qm = seg_at(anchor, k, m);
-                    if qm < pm {
-                        slo = Src::Anchor(k as u32);
-                        slo_v = qm;
+                    // Equal within rounding: the anchor (the older segment) is the lower
+                    // bound, whichever side rounding put it on.
+                    if qm < pm || qe.same(&pe) {
+                        lo = (Src::Anchor(k as u32), qm, qe);
                     } else {
-                        shi = Src::Anchor(k as u32);
-                        shi_v = qm;
+                        hi = (Src::Anchor(k as u32), qm, qe);
                     }
                 }
                 bands.clear();
                 let mut placed = false;
-                for (r, rec) in group.iter().enumerate() {
+                for (r, (rec, &(le, he))) in group.iter().zip(ends.iter()).enumerate() {
                     let (lm, hm) = (rec.lo(m), rec.hi(m));
                     let old = old_band(r as u32);
-                    if hm < slo_v - TOUCH_MM {
+                    if hm < lo.1 - touch(he.n, lo.2.n) {
                         bands.push(old);
-                    } else if lm > shi_v + TOUCH_MM {
+                    } else if lm > hi.1 + touch(le.n, hi.2.n) {
                         if !placed {
-                            bands.push(OutBand { lo: slo, hi: shi });
+                            bands.push(OutBand { lo: lo.0, hi: hi.0 });
                             placed = true;
                         }
                         bands.push(old);
                     } else {
-                        if lm < slo_v {
-                            slo = old.lo;
-                            slo_v = lm;
+                        // One band. Bounds equal within rounding all over [u, v] keep the
+                        // oldest segment, whatever the order rounding gave them here, so
+                        // the next slab, where it may be the other way round, makes the
+                        // same choice and the two can merge. (Only all over: where they
+                        // part by more, the union must keep the outer one.)
+                        let older = |a: Src, b: Src| inputs.id(a) < inputs.id(b);
+                        let replace_lo = if le.same(&lo.2) {
+                            older(old.lo, lo.0)
+                        } else {
+                            lm < lo.1
+                        };
+                        if replace_lo {
+                            lo = (old.lo, lm, le);
                         }
-                        if hm > shi_v {
-                            shi = old.hi;
-                            shi_v = hm;
+                        let replace_hi = if he.same(&hi.2) {
+                            older(old.hi, hi.0)
+                        } else {
+                            hm > hi.1
+                        };
+                        if replace_hi {
+                            hi = (old.hi, hm, he);
                         }
                     }
                 }
                 if !placed {
-                    bands.push(OutBand { lo: slo, hi: shi });
+                    bands.push(OutBand { lo: lo.0, hi: hi.0 });
                 }
                 emit.push(s, t, bands, &inputs, &mut self.left);
                 s = t;
@@ -837,6 +942,7 @@ impl Horizon {
         emit.flush(&mut self.left);
         sc.emit = emit;
         self.scratch = sc;
+        self.ends = ends;
     }
 
     /// Merges a vertical run at page X `points[0].x`, its points front to back.
@@ -903,10 +1009,26 @@ impl Horizon {
             }
             cover.push((r.lo0, r.hi0));
         }
+        let tol = self.tolerance;
+        // Hidden is what lies in a band of the slabs at c, somewhere deeper than the
+        // tolerance (as for monotone runs, so that a run along a bound is a tie). The
+        // zero-width slabs are earlier vertical lines (and their strips, seen edge-on): a
+        // run along one retraces it, a tie as well.
+        let (solid, deep) = if hidden_out.is_some() {
+            let mut solid = cover.clone();
+            union_intervals(&mut solid);
+            let deep: Vec<(f64, f64)> = solid
+                .iter()
+                .filter(|&&(l, h)| l + tol < h - tol)
+                .map(|&(l, h)| (l + tol, h - tol))
+                .collect();
+            (solid, deep)
+        } else {
+            (Vec::new(), Vec::new())
+        };
         cover.extend_from_slice(&zero);
         union_intervals(&mut cover);
 
-        let tol = self.tolerance;
         let expanded: Vec<(f64, f64)> = cover.iter().map(|&(l, h)| (l - tol, h + tol)).collect();
         let mut pieces = Pieces::new(out);
         let mut hidden_pieces = hidden_out.map(Pieces::new);
@@ -920,7 +1042,8 @@ impl Horizon {
             } else {
                 (y0.min(hlo), y1)
             };
-            let mut seen: Vec<(f64, f64)> = Vec::new();
+            // Within the hull the run goes back over itself: a tie, neither seen nor hidden
+            // (as a monotone run that turns back runs along the bound its way there made).
             if (y1 > y0 && s1 > s0) || (y1 < y0 && s1 < s0) {
                 for (a, b) in outside_1d(s0, s1, &cover) {
                     let significant = !outside_1d(a, b, &expanded).is_empty();
@@ -930,18 +1053,14 @@ impl Horizon {
                         Kind::Visible
                     };
                     pieces.add(DVec2::new(c, a), DVec2::new(c, b), significant, false, kind);
-                    seen.push(if a < b { (a, b) } else { (b, a) });
                 }
-            }
-            if let Some(hp) = hidden_pieces.as_mut() {
-                for (a, b) in outside_1d(y0, y1, &seen) {
-                    hp.add(
-                        DVec2::new(c, a),
-                        DVec2::new(c, b),
-                        true,
-                        false,
-                        Kind::Hidden,
-                    );
+                if let Some(hp) = hidden_pieces.as_mut() {
+                    for (a, b) in inside_1d(s0, s1, &solid) {
+                        let (l, h) = if a < b { (a, b) } else { (b, a) };
+                        let significant = deep.iter().any(|&(dl, dh)| l < dh && h > dl);
+                        let (pa, pb) = (DVec2::new(c, a), DVec2::new(c, b));
+                        hp.add(pa, pb, significant, false, Kind::Hidden);
+                    }
                 }
             }
             hlo = hlo.min(y1);
@@ -971,11 +1090,12 @@ impl Horizon {
 
 /// Finds the visible stretches of the line segment `(u, v, pu, pv, v_is_vertex)` — from
 /// `(u, pu)` to `(v, pv)`, where `v` is or is not a vertex of the line — against the
-/// bands of `group` and adds them to `pieces`.
+/// bands of `group` and adds them to `pieces`. `pe` is the segment and `ends` are the
+/// bands' bounds over `[u, v]`, with their rounding scales (see [`grow_by`]).
 fn visible_in(
     (u, v, pu, pv, v_is_vertex): (f64, f64, f64, f64, bool),
     group: &[Rec],
-    tol: f64,
+    (tol, pe, ends): (f64, Ends, &[(Ends, Ends)]),
     (pieces, hidden_pieces): (&mut Pieces, Option<&mut Pieces>),
     hidden: &mut Vec<(f64, f64)>,
     grown: &mut Vec<(f64, f64)>,
@@ -988,15 +1108,13 @@ fn visible_in(
     // Exactly hidden: inside some band, bounds included.
     hidden.clear();
     grown.clear();
-    for r in group {
-        let (lu, lv, hu, hv) = (r.lo(u), r.lo(v), r.hi(u), r.hi(v));
+    for (r, &(le, he)) in group.iter().zip(ends) {
+        let (lu, lv, hu, hv) = (le.u, le.v, he.u, he.v);
         if let Some(iv) = inside(u, v, pu - hu, pv - hv, lu - pu, lv - pv) {
             hidden.push(iv);
         }
         // Grown by the tolerance, perpendicular to each bound.
-        let w = r.x1 - r.x0;
-        let eh = tol * secant((r.hi1 - r.hi0) / w);
-        let el = tol * secant((r.lo1 - r.lo0) / w);
+        let (el, eh) = grow_by(r, tol, pe.n, (le.n, he.n));
         if let Some(iv) = inside(u, v, pu - hu - eh, pv - hv - eh, lu - el - pu, lv - el - pv) {
             grown.push(iv);
         }
@@ -1014,8 +1132,13 @@ fn visible_in(
             // A stretch wholly within the tolerance that runs along the nearest bound (a
             // tie) is not seen: which side of the bound rounding put it on must not decide
             // whether it is drawn. One that crosses the bound at an angle is the approach
-            // to an exact crossing and belongs to the piece it leads to.
-            if !significant && runs_along(group, (u, v, pu, pv), m, pm) {
+            // to an exact crossing and belongs to the piece it leads to. A line equal to
+            // a bound within rounding all over the interval is a tie whatever the slopes:
+            // the silhouette may have kept that bound for it (or for a line along it).
+            if !significant
+                && (runs_along(group, (u, v, pu, pv), m, pm)
+                    || ends.iter().any(|(lo, hi)| pe.same(lo) || pe.same(hi)))
+            {
                 s = s.max(he);
                 continue;
             }
@@ -1033,26 +1156,40 @@ fn visible_in(
         // line lying on the silhouette is not drawn again as hidden.
         for &(hs, he) in hidden.iter() {
             if he > hs {
-                let deep = group.iter().any(|r| {
-                    let w = r.x1 - r.x0;
-                    let eh = tol * secant((r.hi1 - r.hi0) / w);
-                    let el = tol * secant((r.lo1 - r.lo0) / w);
+                let deep = group.iter().zip(ends).any(|(r, &(lo, hi))| {
+                    let (el, eh) = grow_by(r, tol, pe.n, (lo.n, hi.n));
                     let (lu, lv, hu, hv) = (r.lo(hs), r.lo(he), r.hi(hs), r.hi(he));
                     let (ps, pe) = (lerp(u, v, pu, pv, hs), lerp(u, v, pu, pv, he));
-                    inside(
-                        hs,
-                        he,
-                        ps - (hu - eh),
-                        pe - (hv - eh),
-                        (lu + el) - ps,
-                        (lv + el) - pe,
-                    )
-                    .is_some()
+                    let (a0, a1) = (ps - (hu - eh), pe - (hv - eh));
+                    let (b0, b1) = ((lu + el) - ps, (lv + el) - pe);
+                    // Deeper than the tolerance, strictly: for linear functions that is so
+                    // at the middle of where both are <= 0 unless one is 0 all along there,
+                    // as on a bound with tolerance 0 (a line along its own way there).
+                    inside(hs, he, a0, a1, b0, b1).is_some_and(|(s, e)| {
+                        let m = 0.5 * (s + e);
+                        lerp(hs, he, a0, a1, m) < 0.0 && lerp(hs, he, b0, b1, m) < 0.0
+                    })
                 });
                 hp.add(at(hs), at(he), deep, he == v && !v_is_vertex, Kind::Hidden);
             }
         }
     }
+}
+
+/// How far, vertically, the lower and the upper bound of `r` are grown (or shrunk) for
+/// the tolerance `tol`: `tol` perpendicular to the bound, but at least twice as far as a
+/// line of rounding scale `np` can be from it and still be equal to it (see [`touch`]),
+/// given the bounds' rounding scales `(nl, nh)`. The silhouette may have kept an older
+/// bound in place of one within rounding of it (a tie), and a line along that one is
+/// within rounding of it in turn: it must not count as seen either.
+#[inline]
+fn grow_by(r: &Rec, tol: f64, np: f64, (nl, nh): (f64, f64)) -> (f64, f64) {
+    let w = r.x1 - r.x0;
+    let el = tol * secant((r.lo1 - r.lo0) / w);
+    let eh = tol * secant((r.hi1 - r.hi0) / w);
+    let (tl, th) = (2.0 * touch(np, nl), 2.0 * touch(np, nh));
+    // Compared, not `max`ed: a NaN tolerance stays NaN rather than being swallowed.
+    (if tl > el { tl } else { el }, if th > eh { th } else { eh })
 }
 
 /// Slopes closer than this (page mm per mm) are parallel: a tie. Rounding gives ties a
@@ -1149,6 +1286,27 @@ fn outside_1d(s0: f64, s1: f64, cover: &[(f64, f64)]) -> Vec<(f64, f64)> {
     }
     if at < hi {
         out.push((at, hi));
+    }
+    if s0 > s1 {
+        out.reverse();
+        for p in &mut out {
+            *p = (p.1, p.0);
+        }
+    }
+    out
+}
+
+/// The parts of the 1-D segment from `s0` to `s1` (either direction) inside the sorted,
+/// disjoint closed intervals `cover`, of positive length, in the order of travel.
+fn inside_1d(s0: f64, s1: f64, cover: &[(f64, f64)]) -> Vec<(f64, f64)> {
+    let (lo, hi) = if s0 <= s1 { (s0, s1) } else { (s1, s0) };
+    let mut out: Vec<(f64, f64)> = Vec::new();
+    for &(a, b) in cover {
+        // Compared, not `max`/`min`ed, so that a NaN bound drops the interval.
+        let (x, y) = (if a > lo { a } else { lo }, if b < hi { b } else { hi });
+        if a <= hi && b >= lo && x < y {
+            out.push((x, y));
+        }
     }
     if s0 > s1 {
         out.reverse();
@@ -1671,6 +1829,186 @@ mod tests {
             vis.points.is_empty() && hid.points.is_empty(),
             "{vis:?} {hid:?}"
         );
+    }
+
+    #[test]
+    fn copies_of_a_steep_segment_are_one_bound() {
+        // Y ~ 1e12 over an X of 3.3: copies of the segment, interpolated in different slabs,
+        // differ by rounding (ulps of 1e12, ~1e-4 mm: far more than TOUCH_MM). They must
+        // still be one bound, not bands that cross each other again and again by rounding
+        // and cut the slabs at every such crossing.
+        const B: f64 = 1e12;
+        let mut h = Horizon::new(0.01);
+        run(&mut h, &[(-10.0, 0.0), (-6.7, -11.0)], None);
+        let there = [(-10.0, -B), (-6.7, -6.7)];
+        let back = [(-6.7, -6.7), (-10.0, -B)];
+        run(&mut h, &there, None);
+        let records = h.breakpoints();
+        let covered = h.covered_at(-7.0);
+        for i in 0..6 {
+            let copy = if i % 2 == 0 { &back } else { &there };
+            assert_pieces!(run(&mut h, copy, None), vec![]);
+            assert_eq!(h.breakpoints(), records, "after copy {i}");
+        }
+        assert_eq!(h.covered_at(-7.0).len(), covered.len());
+    }
+
+    /// `line` processed with hidden pieces wanted: (visible pieces, hidden pieces).
+    fn run_hidden(h: &mut Horizon, line: &[(f64, f64)]) -> (PieceBuf, PieceBuf) {
+        let (mut vis, mut hid) = (PieceBuf::default(), PieceBuf::default());
+        h.process_into(&pl(line), &[], &mut vis, Some(&mut hid));
+        assert!(hid.kinds.iter().all(|&k| k == Kind::Hidden), "{hid:?}");
+        (vis, hid)
+    }
+
+    fn tuples(buf: &PieceBuf) -> Vec<Vec<(f64, f64)>> {
+        buf.pieces()
+            .map(|p| p.iter().map(|v| (v.x, v.y)).collect())
+            .collect()
+    }
+
+    #[test]
+    fn a_vertical_retrace_is_a_tie() {
+        // The way back lies on the way there: neither drawn again nor hidden, as for the
+        // horizontal [(0,0), (10,0), (0,0)].
+        for (line, tol) in [
+            [(0.0, 0.0), (0.0, -1.0), (0.0, 0.0)],
+            [(0.0, 0.0), (10.0, 0.0), (0.0, 0.0)],
+        ]
+        .iter()
+        .flat_map(|l| [(l, 0.01), (l, 0.0)])
+        {
+            let (vis, hid) = run_hidden(&mut Horizon::new(tol), line);
+            assert_eq!(tuples(&vis), vec![line[..2].to_vec()]);
+            assert!(hid.points.is_empty(), "{line:?}, tolerance {tol}: {hid:?}");
+        }
+        // Going back by rounding: no piece repeats a point (once the hidden piece was
+        // [(x,-10), (x,-8.000000000000004), (x,-8.000000000000004)]).
+        let x = 1e12;
+        let line = [
+            (x, -8.000000000000004),
+            (x, -10.0),
+            (x, -8.0),
+            (x, -8.000000000000004),
+        ];
+        let (vis, hid) = run_hidden(&mut Horizon::new(0.01), &line);
+        assert!(hid.points.is_empty(), "{hid:?}");
+        for p in vis.pieces() {
+            assert!(p.windows(2).all(|w| w[0] != w[1]), "{p:?}");
+        }
+    }
+
+    #[test]
+    fn vertical_runs_inside_a_band_are_hidden_once() {
+        let h = band_0_2();
+        // Up, back (over itself), up again: hidden once, as one piece.
+        let (vis, hid) = run_hidden(
+            &mut h.clone(),
+            &[(5.0, 0.5), (5.0, 1.5), (5.0, 1.0), (5.0, 1.8)],
+        );
+        assert!(vis.points.is_empty(), "{vis:?}");
+        assert_eq!(tuples(&hid), vec![vec![(5.0, 0.5), (5.0, 1.5), (5.0, 1.8)]]);
+        // Along the bound, within the tolerance of it: a tie.
+        let (vis, hid) = run_hidden(&mut h.clone(), &[(5.0, 1.995), (5.0, 2.0)]);
+        assert!(
+            vis.points.is_empty() && hid.points.is_empty(),
+            "{vis:?} {hid:?}"
+        );
+        // Out of the band: seen from the bound on, hidden up to it.
+        let (vis, hid) = run_hidden(&mut h.clone(), &[(5.0, 1.0), (5.0, 3.0)]);
+        assert_eq!(tuples(&vis), vec![vec![(5.0, 2.0), (5.0, 3.0)]]);
+        assert_eq!(tuples(&hid), vec![vec![(5.0, 1.0), (5.0, 2.0)]]);
+        // Along an earlier vertical line at the same X: it retraces that one, a tie too.
+        let mut h = h;
+        run(&mut h, &[(20.0, 0.0), (20.0, 5.0)], None);
+        let (vis, hid) = run_hidden(&mut h, &[(20.0, 1.0), (20.0, 4.0)]);
+        assert!(
+            vis.points.is_empty() && hid.points.is_empty(),
+            "{vis:?} {hid:?}"
+        );
+    }
+
+    #[test]
+    fn with_tolerance_zero_only_what_is_inside_is_hidden() {
+        let mut h = Horizon::new(0.0);
+        let l0 = [(0.0, 0.0), (10.0, 0.0)];
+        run(&mut h, &l0, None);
+        run(&mut h, &[(0.0, 2.0), (10.0, 2.0)], Some(&l0));
+        let (_, hid) = run_hidden(&mut h.clone(), &[(0.0, 1.0), (10.0, 1.0)]);
+        assert_eq!(tuples(&hid), vec![vec![(0.0, 1.0), (10.0, 1.0)]]);
+        // On a bound: a tie, even without a tolerance to be within.
+        let (vis, hid) = run_hidden(&mut h.clone(), &[(0.0, 2.0), (10.0, 2.0)]);
+        assert!(
+            vis.points.is_empty() && hid.points.is_empty(),
+            "{vis:?} {hid:?}"
+        );
+        let (_, hid) = run_hidden(&mut h, &[(5.0, 1.0), (5.0, 2.0)]);
+        assert_eq!(tuples(&hid), vec![vec![(5.0, 1.0), (5.0, 2.0)]]);
+    }
+
+    #[test]
+    fn a_far_point_does_not_coarsen_the_rounding() {
+        // The rounding scale is that of the X where values are compared: a line at
+        // x = 1e12 does not make lines 0.001 mm apart near x = 0 equal (with the largest
+        // |X| so far as the scale, the second one was taken for the first, not drawn).
+        let mut h = Horizon::new(0.0);
+        run(&mut h, &[(1e12, 5.0), (1e12 + 1.0, 5.0)], None);
+        run(&mut h, &[(0.0, 0.0), (1.0, 10.0)], None);
+        let second = [(0.0, 0.001), (1.0, 10.001)];
+        assert_pieces!(run(&mut h, &second, None), vec![second.to_vec()]);
+        assert_eq!(h.covered_at(0.5), vec![(5.0, 5.0), (5.001, 5.001)]);
+    }
+
+    #[test]
+    fn within_rounding_of_the_silhouette_is_a_tie_even_with_tolerance_zero() {
+        // The silhouette may keep an older bound in place of a line within rounding of it
+        // (copies_of_a_steep_segment_are_one_bound), so such a line must not count as
+        // seen either: else going back over it draws it twice.
+        let e = f64::EPSILON;
+        let length = |pieces: &[Vec<(f64, f64)>]| -> f64 {
+            let d = |a: (f64, f64), b: (f64, f64)| (a.0 - b.0).hypot(a.1 - b.1);
+            pieces
+                .iter()
+                .flat_map(|p| p.windows(2))
+                .map(|w| d(w[0], w[1]))
+                .sum()
+        };
+        let mut h = Horizon::new(0.0);
+        run(&mut h, &[(-0.25, e), (1.0, e)], None);
+        // 2e-16 mm from that line: drawn at most once, nowhere twice.
+        let pieces = run(&mut h, &[(0.0, 0.0), (-0.25, 0.0), (1.0, 0.0)], None);
+        assert!(length(&pieces) <= 1.25, "{pieces:?}");
+        // A bound within rounding of another only near one end of an interval does not
+        // replace it: the band keeps the outer one, and nothing is drawn twice.
+        let mut h = Horizon::new(0.0);
+        run(&mut h, &[(-5e-7, 0.0), (1000.0, 3.5)], None);
+        run(&mut h, &[(-6.0, 0.0), (0.0, 0.0)], None);
+        assert_pieces!(
+            run(&mut h, &[(0.0, 0.0), (-0.25, 0.0), (0.1, 0.0)], None),
+            vec![vec![(0.0, 0.0), (0.1, 0.0)]]
+        );
+        // Where the silhouette kept an older bound for a line within rounding of it,
+        // going back over that line is a tie too, though its slope differs from the
+        // bound's (here by 1.5e-6, more than TIE_SLOPE).
+        let mut h = Horizon::new(0.0);
+        run(
+            &mut h,
+            &[(5.5, -9.7), (8.0, 0.0), (7.5, -7.56e-7), (10.0, -7.56e-7)],
+            None,
+        );
+        let pieces = run(
+            &mut h,
+            &[(6.75, 0.0), (8.0, 0.0), (7.75, 0.0), (9.0, 0.0)],
+            None,
+        );
+        assert!(length(&pieces) <= 2.25, "{pieces:?}");
+        // Back over its own way there, to within rounding.
+        let pieces = run(
+            &mut Horizon::new(0.0),
+            &[(0.0, 1e-300), (-0.25, e), (1.0, e)],
+            None,
+        );
+        assert!(length(&pieces) <= 1.25 + 1e-12, "{pieces:?}");
     }
 
     #[test]
