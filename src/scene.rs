@@ -365,7 +365,7 @@ pub fn prepare(scene: &Scene) -> Result<Prepared> {
     let expr = &scene.expression;
     let (nx, nz) = scene.grid;
     let grid = grid::sample(expr, scene.x_range, scene.z_range, nx, nz)?;
-    let mut evaluations = nx * nz;
+    let evaluations = nx * nz;
     let (clip, auto_clip) = match scene.y_range {
         Some((lo, hi)) => (Clip { lo, hi }, None),
         None => match grid::auto_clip(expr, &grid) {
@@ -398,6 +398,40 @@ pub fn prepare(scene: &Scene) -> Result<Prepared> {
             },
         ));
     };
+    let (prepared, seen) = build(scene, grid, clip, auto_clip, y_extent, evaluations);
+    // Refinement can find values far outside those of the grid samples (a spike between
+    // them): a box normalised to the samples alone would then make the drawing tall and
+    // the refit would shrink it to nothing. Build again with the extent found, once.
+    match seen {
+        Some((lo, hi))
+            if (0.5 * hi - 0.5 * lo) > REFIT_GROWTH * (0.5 * y_extent.1 - 0.5 * y_extent.0) =>
+        {
+            let again = build(scene, prepared.grid, clip, prepared.auto_clip, (lo, hi), 0);
+            let mut p = again.0;
+            p.evaluations += prepared.evaluations;
+            Ok(p)
+        }
+        _ => Ok(prepared),
+    }
+}
+
+/// How much wider than the grid samples' y extent the values found by refinement may be
+/// before the box is normalised again with them (a ratio of half-heights).
+pub const REFIT_GROWTH: f64 = 2.0;
+
+/// The stages after sampling, with the box normalised to `y_extent`; also the y extent of
+/// the values refinement found beyond it, if any.
+fn build(
+    scene: &Scene,
+    grid: Grid,
+    clip: Clip,
+    auto_clip: Option<grid::AutoClip>,
+    y_extent: (f64, f64),
+    mut evaluations: usize,
+) -> (Prepared, Option<(f64, f64)>) {
+    let expr = &scene.expression;
+    let (nx, nz) = scene.grid;
+    let kept = |y: f64| if clip.keeps(y) { y } else { f64::NAN };
     let scaling = Scaling::new(scene.x_range, scene.z_range, y_extent, scene.height);
     let samples = (0..nz).flat_map(|j| {
         let g = &grid;
@@ -466,6 +500,8 @@ pub fn prepare(scene: &Scene) -> Result<Prepared> {
         pz: &pz,
         page: lattice_page,
         max_dev: std::sync::atomic::AtomicU64::new(0),
+        y_extent,
+        beyond: std::sync::Mutex::new(None),
     };
     let (mut items, evals) = match (scene.occlusion, scene.lines) {
         (Occlusion::Lines, Lines::X) => lines.single(Family::X),
@@ -475,7 +511,8 @@ pub fn prepare(scene: &Scene) -> Result<Prepared> {
     evaluations += evals;
     let sampling_error = f64::from_bits(lines.max_dev.load(std::sync::atomic::Ordering::Relaxed));
     let projection = refit(&mut items, projection, scene.page, scene.margin);
-    Ok(Prepared {
+    let beyond = *lines.beyond.lock().unwrap_or_else(|e| e.into_inner());
+    let prepared = Prepared {
         grid,
         projection,
         clip,
@@ -485,7 +522,8 @@ pub fn prepare(scene: &Scene) -> Result<Prepared> {
         // The refit scales the page: the estimate scales with it.
         error_estimate: sampling_error.max(occluder_sag) * projection.scale / scale_before,
         items,
-    })
+    };
+    (prepared, beyond)
 }
 
 /// Scales and moves every item point, and the projection with them, so that the drawing
@@ -554,6 +592,10 @@ struct Lines3<'a> {
     pz: &'a Positions,
     /// Page points of the lattice (clipped values NaN), row by row (z), as the lattice.
     page: Vec<DVec2>,
+    /// The y extent the box was normalised to, and the extent of the kept values that
+    /// tracing found beyond it.
+    y_extent: (f64, f64),
+    beyond: std::sync::Mutex<Option<(f64, f64)>>,
     /// The largest sampling error found while tracing, page mm, as f64 bits (tracing runs
     /// on several threads; non-negative f64s order like their bits).
     max_dev: std::sync::atomic::AtomicU64,
@@ -584,14 +626,22 @@ impl Lines3<'_> {
         let expr = &self.scene.expression;
         let proj = self.proj;
         let mut out = Vec::new();
+        let (ylo, yhi) = self.y_extent;
+        let beyond: std::cell::Cell<Option<(f64, f64)>> = std::cell::Cell::new(None);
         let mut tracer = grid::Tracer {
             f: |t: f64| match f {
                 Family::X => expr.eval(t, c),
                 Family::Z => expr.eval(c, t),
             },
-            page: |t: f64, y: f64| match f {
-                Family::X => proj.to_page(t, y, c),
-                Family::Z => proj.to_page(c, y, t),
+            page: |t: f64, y: f64| {
+                if y < ylo || y > yhi {
+                    let (lo, hi) = beyond.get().unwrap_or((y, y));
+                    beyond.set(Some((lo.min(y), hi.max(y))));
+                }
+                match f {
+                    Family::X => proj.to_page(t, y, c),
+                    Family::Z => proj.to_page(c, y, t),
+                }
             },
             clip: self.clip,
             refine: self.scene.refine,
@@ -636,6 +686,11 @@ impl Lines3<'_> {
         }
         self.max_dev
             .fetch_max(dev.max(0.0).to_bits(), std::sync::atomic::Ordering::Relaxed);
+        if let Some((lo, hi)) = beyond.get() {
+            let mut b = self.beyond.lock().unwrap_or_else(|e| e.into_inner());
+            let (l0, h0) = b.unwrap_or((self.y_extent.0, self.y_extent.1));
+            *b = Some((l0.min(lo), h0.max(hi)));
+        }
         (out, evals)
     }
 
@@ -929,6 +984,26 @@ mod tests {
             (total - 190.0).abs() < 1e-6,
             "one line across the page width, got {total}"
         );
+    }
+
+    /// A spike far narrower than the grid: the samples are ~1e-98..1e-50, the occluder
+    /// lattice finds values near 0.03. Normalised to the samples alone, the refit shrank
+    /// the drawing to a point and nothing was drawn.
+    #[test]
+    fn a_spike_between_the_samples_does_not_shrink_the_drawing() {
+        let s = scene("exp(-10000*(x^2+z^2))");
+        let d = plot(&s).unwrap();
+        let (lo, hi) = d
+            .paths
+            .iter()
+            .flat_map(|p| p.points.iter())
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
+                (lo.min(p.x), hi.max(p.x))
+            });
+        let width = s.page.width - 2.0 * s.margin;
+        assert!(hi - lo > 0.99 * width, "drawing {lo}..{hi} on {width} mm");
+        // Every grid line is drawn (nothing stands high enough to hide one).
+        assert_eq!(d.paths.len(), 2 * 40, "{} paths", d.paths.len());
     }
 
     #[test]
