@@ -161,9 +161,12 @@ impl<'a> Facing<'a> {
 
     /// Bisects between `good` (signed facing > 0) and `bad` (< 0) parameters.
     fn zero(&self, family: Family, at: f64, s: f64, mut good: f64, mut bad: f64) -> f64 {
+        // The page points of the bracket's ends, kept so each step evaluates f only at the
+        // midpoint.
+        let (mut pg, mut pb) = (self.page(family, at, good), self.page(family, at, bad));
         for _ in 0..64 {
-            let (a, b) = (self.page(family, at, good), self.page(family, at, bad));
-            if a.distance(b).is_nan() || a.distance(b) <= BISECT_MM {
+            let d = pg.distance(pb);
+            if d.is_nan() || d <= BISECT_MM {
                 break;
             }
             let m = 0.5 * (good + bad);
@@ -171,10 +174,11 @@ impl<'a> Facing<'a> {
             if v.is_nan() {
                 break;
             }
+            let pm = self.page(family, at, m);
             if v > 0.0 {
-                good = m;
+                (good, pg) = (m, pm);
             } else {
-                bad = m;
+                (bad, pb) = (m, pm);
             }
         }
         good

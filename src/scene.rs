@@ -887,9 +887,34 @@ pub fn remove_hidden_with(items: &[Item], tolerance: f64, want_hidden: bool) -> 
     }
     paths.retain(|p| length(&p.points) >= tolerance);
     stats.peak_breakpoints = engine.peak_breakpoints();
-    stats.segments_drawn = paths.iter().map(|p| p.points.len() - 1).sum();
-    stats.drawn_length = paths.iter().map(|p| length(&p.points)).sum();
+    (stats.segments_drawn, stats.drawn_length) = drawn(&paths);
     (paths, stats)
+}
+
+/// Segments and length, mm, of the drawn paths.
+fn drawn(paths: &[Path]) -> (usize, f64) {
+    (
+        paths.iter().map(|p| p.points.len() - 1).sum(),
+        paths.iter().map(|p| length(&p.points)).sum(),
+    )
+}
+
+/// Moves the ends of the seen paths onto the folds of the surface ([`Facing::fix`]);
+/// false (nothing done) for a flat surface.
+pub fn fix_fold_ends(scene: &Scene, prepared: &Prepared, paths: &mut Vec<Path>) -> bool {
+    let ranges = (scene.x_range, scene.z_range);
+    match Facing::new(
+        &scene.expression,
+        prepared.projection,
+        ranges,
+        prepared.clip,
+    ) {
+        Some(f) => {
+            f.fix(paths, scene.tolerance);
+            true
+        }
+        None => false,
+    }
 }
 
 /// Length of a polyline.
@@ -909,16 +934,8 @@ pub fn plot_with_stats(scene: &Scene) -> Result<(Drawing, Stats)> {
     let t1 = std::time::Instant::now();
     let (mut paths, mut stats) =
         remove_hidden_with(&prepared.items, scene.tolerance, scene.want_hidden);
-    let ranges = (scene.x_range, scene.z_range);
-    if let Some(f) = Facing::new(
-        &scene.expression,
-        prepared.projection,
-        ranges,
-        prepared.clip,
-    ) {
-        f.fix(&mut paths, scene.tolerance);
-        stats.segments_drawn = paths.iter().map(|p| p.points.len() - 1).sum();
-        stats.drawn_length = paths.iter().map(|p| length(&p.points)).sum();
+    if fix_fold_ends(scene, &prepared, &mut paths) {
+        (stats.segments_drawn, stats.drawn_length) = drawn(&paths);
     }
     stats.sample_seconds = (t1 - t0).as_secs_f64();
     stats.hidden_seconds = t1.elapsed().as_secs_f64();

@@ -1567,14 +1567,7 @@ fn compare_case(c: &Case) -> Result<Compared, String> {
     // The whole pipeline is those paths with their ends moved to the folds
     // (`horizon::contour`): the binary must write exactly that.
     let mut fixed = paths;
-    if let Some(f) = horizon::contour::Facing::new(
-        &scene.expression,
-        prepared.projection,
-        (scene.x_range, scene.z_range),
-        prepared.clip,
-    ) {
-        f.fix(&mut fixed, scene.tolerance);
-    }
+    horizon::scene::fix_fold_ends(&scene, &prepared, &mut fixed);
     let drawing: Drawing = horizon::plot(&scene).map_err(|e| format!("plot fails: {e}"))?;
     if drawing.paths != fixed {
         return Err("plot's paths are not remove_hidden's with the fold ends fixed".into());
