@@ -1360,23 +1360,27 @@ impl<'a> Anchor<'a> {
                 pts: std::borrow::Cow::Borrowed(line),
             });
         }
-        let mut pts: Vec<DVec2> = Vec::with_capacity(line.len());
-        let mut broken = false;
+        // The runs of finite points (repeats dropped); a run of one point is a lone point
+        // with no segment on either side, so it joins nothing and is left out.
+        let mut runs: Vec<Vec<DVec2>> = vec![Vec::new()];
         for p in line {
+            let run = runs.last_mut().expect("never empty");
             if !p.is_finite() {
-                broken = !pts.is_empty();
+                if !run.is_empty() {
+                    runs.push(Vec::new());
+                }
                 continue;
             }
-            if let Some(last) = pts.last() {
-                if *last == *p {
-                    continue;
-                }
-                if broken {
-                    pts.push(DVec2::new(0.5 * (last.x + p.x), f64::NAN));
-                }
+            if run.last() != Some(p) {
+                run.push(*p);
             }
-            broken = false;
-            pts.push(*p);
+        }
+        let mut pts: Vec<DVec2> = Vec::with_capacity(line.len());
+        for run in runs.iter().filter(|r| r.len() >= 2) {
+            if let Some(last) = pts.last() {
+                pts.push(DVec2::new(0.5 * (last.x + run[0].x), f64::NAN));
+            }
+            pts.extend_from_slice(run);
         }
         if pts.len() < 2 {
             return None;
@@ -1789,6 +1793,29 @@ mod tests {
             (0.0, 0.0),
             (4.0, 0.0),
             (f64::NAN, f64::NAN),
+            (6.0, 0.0),
+            (10.0, 0.0),
+        ];
+        run(&mut h, &a, None);
+        run(&mut h, &[(0.0, 2.0), (10.0, 2.0)], Some(&a));
+        assert_eq!(h.covered_at(2.0), vec![(0.0, 2.0)]);
+        assert_eq!(h.covered_at(5.0), vec![(2.0, 2.0)]);
+    }
+
+    #[test]
+    fn a_lone_point_of_an_anchor_joins_nothing() {
+        let nan = f64::NAN;
+        // Two lone points: no segment, so no anchor at all.
+        let lone = pl(&[(88.0, 0.0), (nan, nan), (86.0, 0.0)]);
+        assert!(Anchor::new(&lone).is_none());
+        // A lone point between two runs: at its X the strip is open.
+        let mut h = Horizon::new(0.01);
+        let a = [
+            (0.0, 0.0),
+            (4.0, 0.0),
+            (nan, nan),
+            (5.0, 3.0),
+            (nan, nan),
             (6.0, 0.0),
             (10.0, 0.0),
         ];

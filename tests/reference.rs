@@ -6,7 +6,7 @@
 
 mod common;
 
-use common::{check_lines, code, length, line, Line, Totals};
+use common::{check_lines, code, length, line, run_engine, Line, Totals};
 use glam::DVec2;
 use horizon::expr::Expression;
 use horizon::grid::Refine;
@@ -266,10 +266,21 @@ fn cases(default: u32) -> u32 {
         .unwrap_or(default)
 }
 
+/// The properties' seed: fixed, so a run of the suite is reproducible and cannot fail by
+/// chance; `PROPTEST_RNG_SEED=N` hunts with another one.
+fn seed() -> proptest::test_runner::RngSeed {
+    if std::env::var_os("PROPTEST_RNG_SEED").is_some() {
+        ProptestConfig::default().rng_seed
+    } else {
+        proptest::test_runner::RngSeed::Fixed(20261214)
+    }
+}
+
 proptest! {
     #![proptest_config(ProptestConfig {
         cases: cases(200),
         failure_persistence: None,
+        rng_seed: seed(),
         ..ProptestConfig::default()
     })]
 
@@ -447,6 +458,7 @@ proptest! {
     #![proptest_config(ProptestConfig {
         cases: cases(100),
         failure_persistence: None,
+        rng_seed: seed(),
         ..ProptestConfig::default()
     })]
 
@@ -704,6 +716,30 @@ fn vertical_run_reaches_its_anchor_after_a_break() {
             "at X = {c} a line behind that strip must be hidden, got {behind:?}"
         );
     }
+}
+
+/// A lone point of an anchor (a break on both sides of it) has no segment, so a strip
+/// joined to it is open there. (Found by `random_polylines_match_the_reference` about one
+/// run in 20 while its seed was random: the engine let the lone point answer at its X, so
+/// the vertical run at X = 88.197 covered down to it and hid a line behind from 0 to
+/// 31.23; the reference drew that line whole.)
+#[test]
+fn a_lone_anchor_point_joins_no_strip() {
+    let nan = f64::NAN;
+    let lines = vec![
+        line(&[(88.197, 0.0), (nan, nan), (86.197, 0.0)], &[]),
+        line(&[(88.197, 27.38), (88.197, 31.23)], &[0]),
+        line(&[(88.197, 0.0), (88.197, 35.49)], &[]),
+    ];
+    check_lines(&lines, TOL, 100).unwrap();
+    let third: f64 = run_engine(&lines, TOL)[2]
+        .iter()
+        .map(|(p, _)| length(p))
+        .sum();
+    assert!(
+        (third - (35.49 - 31.23 + 27.38)).abs() < 1e-9,
+        "the third line is hidden only behind the second one: {third}"
+    );
 }
 
 /// A vertical run (an edge-on line) covers only its own X. Two lines without anchors cover
