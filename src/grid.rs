@@ -270,9 +270,10 @@ fn climb(
 /// terminate.
 pub const MAX_DEPTH: u32 = 8;
 
-/// The most evaluations of f that adaptive refinement spends on one line (one [`Tracer`];
-/// `scene` traces every line and every piece of a line with a new one). Once a line has
-/// spent them, every interval left (and every part of one still being cut) is evaluated
+/// The most evaluations of f that adaptive refinement spends on one line (one [`Tracer`],
+/// its [`Tracer::budget`]; `scene` traces every line and every piece of a line with a new
+/// one, and shares a budget for the whole scene out among them, see
+/// `scene::SCENE_LINE_EVALS`). Once a line has spent its budget, every interval left (and every part of one still being cut) is evaluated
 /// at its thirds once more and taken as it stands: the chord, whatever the thirds miss it
 /// by (which `max_dev` reports, as at [`MAX_DEPTH`]), or, where a third is off the kept
 /// surface, three pieces with their edges found but nothing inside them looked at again.
@@ -284,9 +285,7 @@ pub const MAX_DEPTH: u32 = 8;
 /// worst line; 4 570 at the default 0.05 mm; `tanh(50*x)`, `floor(4*x)` and
 /// `exp(-10000*(x^2+z^2))` under 2 000), so converging lines never reach it; and small
 /// enough that a line that does costs milliseconds, not seconds. The evaluations of
-/// the edge search count too. A piece that spans one grid interval (the other family's
-/// pieces of a wireframe) needs at most 2·3^8 = 13 122 without edges, below the budget:
-/// such pieces stay bounded by [`MAX_DEPTH`] alone.
+/// the edge search count too.
 pub const LINE_EVALS: usize = 32_768;
 
 /// Halvings of a parameter interval while searching for the edge of the defined region or
@@ -322,7 +321,7 @@ impl Clip {
 pub enum Refine {
     /// Cut intervals until the polyline is within this many page millimetres of the
     /// curve (checked at the thirds of each interval), down to [`MAX_DEPTH`] and within
-    /// [`LINE_EVALS`] evaluations a line.
+    /// a budget of evaluations ([`Tracer::budget`]).
     Adaptive(f64),
     /// Cut every grid interval into this many equal pieces.
     Uniform(usize),
@@ -343,6 +342,9 @@ pub struct Tracer<'a, F, P> {
     pub clip: Clip,
     /// The sampling rule.
     pub refine: Refine,
+    /// The evaluations of f adaptive refinement may spend (at most [`LINE_EVALS`] for a
+    /// line): once spent, the intervals left are taken as they stand (see [`LINE_EVALS`]).
+    pub budget: usize,
     /// Evaluations of f made so far.
     pub evals: usize,
     /// The largest distance, page mm, found between a midpoint of the curve and the chord
@@ -418,14 +420,14 @@ impl<F: FnMut(f64) -> f64, P: Fn(f64, f64) -> DVec2> Tracer<'_, F, P> {
     /// An interval, both ends kept, tested at its thirds rather than its midpoint: a
     /// curve whose inflection sits at the midpoint passes through it and would fool a
     /// midpoint test. Accepted as a chord if both thirds are within `tol` of it (or at
-    /// [`MAX_DEPTH`], or once the line has spent [`LINE_EVALS`], whatever they miss by —
+    /// [`MAX_DEPTH`], or once the line has spent its budget, whatever they miss by —
     /// which the estimate then reports); else cut in three.
     fn thirds(&mut self, ta: f64, ya: f64, tb: f64, yb: f64, tol: f64, depth: u32) {
         let t1 = ta + (tb - ta) / 3.0;
         let t2 = tb - (tb - ta) / 3.0;
         let (y1, y2) = (self.eval(t1), self.eval(t2));
         let kept = self.clip.keeps(y1) && self.clip.keeps(y2);
-        let spent = self.evals >= LINE_EVALS;
+        let spent = self.evals >= self.budget;
         if kept || depth >= MAX_DEPTH || spent {
             let (pa, pb) = ((self.page)(ta, ya), (self.page)(tb, yb));
             let d = |t: f64, y: f64| {
@@ -457,7 +459,7 @@ impl<F: FnMut(f64) -> f64, P: Fn(f64, f64) -> DVec2> Tracer<'_, F, P> {
         self.piece(t2, y2, tb, yb, depth + 1);
     }
 
-    /// One interval without refinement, for a line past [`LINE_EVALS`]: as [`Self::piece`],
+    /// One interval without refinement, for a line past its budget: as [`Self::piece`],
     /// but a kept stretch is its chord.
     fn coarse(&mut self, ta: f64, ya: f64, tb: f64, yb: f64) {
         match (self.clip.keeps(ya), self.clip.keeps(yb)) {
@@ -647,6 +649,7 @@ mod tests {
             page: |t: f64, y: f64| DVec2::new(t, y),
             clip: Clip::NONE,
             refine: Refine::Adaptive(tol),
+            budget: LINE_EVALS,
             evals: 0,
             max_dev: 0.0,
             out: &mut out,

@@ -499,7 +499,7 @@ fn build(
         px: &px,
         pz: &pz,
         page: lattice_page,
-        max_dev: std::sync::atomic::AtomicU64::new(0),
+        max_dev: std::sync::Mutex::new(0.0),
         y_extent,
         beyond: std::sync::Mutex::new(None),
     };
@@ -509,7 +509,7 @@ fn build(
         _ => lines.wireframe(),
     };
     evaluations += evals;
-    let sampling_error = f64::from_bits(lines.max_dev.load(std::sync::atomic::Ordering::Relaxed));
+    let sampling_error = *lines.max_dev.lock().unwrap_or_else(|e| e.into_inner());
     let projection = refit(&mut items, projection, scene.page, scene.margin);
     let beyond = *lines.beyond.lock().unwrap_or_else(|e| e.into_inner());
     let prepared = Prepared {
@@ -596,10 +596,34 @@ struct Lines3<'a> {
     /// tracing found beyond it.
     y_extent: (f64, f64),
     beyond: std::sync::Mutex<Option<(f64, f64)>>,
-    /// The largest sampling error found while tracing, page mm, as f64 bits (tracing runs
-    /// on several threads; non-negative f64s order like their bits).
-    max_dev: std::sync::atomic::AtomicU64,
+    /// The largest sampling error found while tracing, page mm.
+    max_dev: std::sync::Mutex<f64>,
 }
+
+/// A line or piece to trace: family, line, first and last lattice point along it.
+type Job = (Family, usize, usize, usize);
+
+/// One traced job: its points, the evaluations it made, the largest sampling error it
+/// found (page mm) and the range of the kept values it found beyond the y extent.
+struct Traced {
+    points: Vec<DVec2>,
+    evals: usize,
+    dev: f64,
+    beyond: Option<(f64, f64)>,
+}
+
+/// Evaluations of f an interval that every line and piece may spend refining before the
+/// scene's budget is shared out (see `Lines3::trace_all`): depth 0 and 1 of an interval
+/// cost 2 + 6.
+pub const PROBE_EVALS: usize = 8;
+
+/// The scene's refinement budget, evaluations of f per lattice line (both families
+/// counted where both are traced). 8 192: a quarter of [`grid::LINE_EVALS`], and above
+/// what the stiffest function measured spends on its worst line at the default tolerance
+/// (`sin(1/x)`, 4 570), so a function the lattice resolves is refined as if there were no
+/// budget; `sin(1e7*x)*cos(1e7*z)` at the default grid (320 × 320 lattice lines) is held
+/// to 5.2 M evaluations instead of 34 M.
+pub const SCENE_LINE_EVALS: usize = 8_192;
 
 impl Lines3<'_> {
     fn positions(&self, f: Family) -> &Positions {
@@ -619,8 +643,8 @@ impl Lines3<'_> {
     }
 
     /// Traces line `k` of family `f` from lattice point `t0` to `t1` (either direction),
-    /// refined; returns the points and the evaluations made.
-    fn trace(&self, f: Family, k: usize, t0: usize, t1: usize) -> (Vec<DVec2>, usize) {
+    /// refined, spending at most about `budget` evaluations (see [`grid::Tracer::budget`]).
+    fn trace(&self, (f, k, t0, t1): Job, budget: usize) -> Traced {
         let c = self.positions(f)[k].0;
         let along = self.positions(f.other());
         let expr = &self.scene.expression;
@@ -645,6 +669,7 @@ impl Lines3<'_> {
             },
             clip: self.clip,
             refine: self.scene.refine,
+            budget,
             evals: 0,
             max_dev: 0.0,
             out: &mut out,
@@ -684,14 +709,74 @@ impl Lines3<'_> {
                 }
             }
         }
-        self.max_dev
-            .fetch_max(dev.max(0.0).to_bits(), std::sync::atomic::Ordering::Relaxed);
-        if let Some((lo, hi)) = beyond.get() {
+        Traced {
+            points: out,
+            evals,
+            dev: dev.max(0.0),
+            beyond: beyond.get(),
+        }
+    }
+
+    /// Traces every job, within the scene's refinement budget, in parallel: the result
+    /// does not depend on the threads.
+    ///
+    /// A function that oscillates far faster than the lattice never converges, and at
+    /// [`grid::MAX_DEPTH`] every interval of every line and piece costs thousands of
+    /// evaluations and leaves as many segments of noise for the engine. So the scene has a
+    /// budget, [`SCENE_LINE_EVALS`] per lattice line; every job is first traced with its
+    /// share of it by intervals (at least [`PROBE_EVALS`] an interval); the jobs that
+    /// spent their share (few, for a function the lattice resolves) share what is left
+    /// equally, up to [`grid::LINE_EVALS`] each, and are traced again if that is more. A
+    /// job that never reached its budget is exactly as if it had none.
+    fn trace_all(&self, jobs: &[Job], lattice_lines: usize) -> (Vec<Vec<DVec2>>, usize) {
+        use rayon::prelude::*;
+        let budget = SCENE_LINE_EVALS * lattice_lines;
+        let intervals: usize = jobs.iter().map(|j| j.2.abs_diff(j.3)).sum();
+        // Each job's share of the budget by its intervals, at least PROBE_EVALS an interval.
+        let probe = |j: &Job| {
+            let n = j.2.abs_diff(j.3);
+            let share = (budget as f64 * n as f64 / intervals.max(1) as f64) as usize;
+            share.max(PROBE_EVALS * n).min(grid::LINE_EVALS)
+        };
+        let mut traced: Vec<Traced> = jobs.par_iter().map(|j| self.trace(*j, probe(j))).collect();
+        let spent: Vec<usize> = (0..jobs.len())
+            .filter(|&i| traced[i].evals >= probe(&jobs[i]))
+            .collect();
+        let mut evals: usize = traced.iter().map(|t| t.evals).sum();
+        if !spent.is_empty() {
+            let left = budget.saturating_sub(evals);
+            let share = (left / spent.len()).min(grid::LINE_EVALS);
+            let again: Vec<(usize, Traced)> = spent
+                .par_iter()
+                .filter(|&&i| share > probe(&jobs[i]))
+                .map(|&i| (i, self.trace(jobs[i], share)))
+                .collect();
+            for (i, t) in again {
+                evals += t.evals;
+                traced[i] = t;
+            }
+        }
+        let mut dev = 0.0f64;
+        let mut beyond: Option<(f64, f64)> = None;
+        let points = traced
+            .into_iter()
+            .map(|t| {
+                dev = dev.max(t.dev);
+                if let Some((lo, hi)) = t.beyond {
+                    let (l0, h0) = beyond.unwrap_or((lo, hi));
+                    beyond = Some((l0.min(lo), h0.max(hi)));
+                }
+                t.points
+            })
+            .collect();
+        let mut max_dev = self.max_dev.lock().unwrap_or_else(|e| e.into_inner());
+        *max_dev = max_dev.max(dev);
+        if let Some((lo, hi)) = beyond {
             let mut b = self.beyond.lock().unwrap_or_else(|e| e.into_inner());
-            let (l0, h0) = b.unwrap_or((self.y_extent.0, self.y_extent.1));
+            let (l0, h0) = b.unwrap_or(self.y_extent);
             *b = Some((l0.min(lo), h0.max(hi)));
         }
-        (out, evals)
+        (points, evals)
     }
 
     fn item(&self, f: Family, k: usize, points: Vec<DVec2>, anchors: Vec<usize>) -> Item {
@@ -708,7 +793,6 @@ impl Lines3<'_> {
 
     /// Whole lines of one family, front to back, each anchored to the one before.
     fn single(&self, f: Family) -> (Vec<Item>, usize) {
-        use rayon::prelude::*;
         let n_along = self.positions(f.other()).len();
         let (t0, t1) = if self.proj.points_ascending(f) {
             (0, n_along - 1)
@@ -716,15 +800,10 @@ impl Lines3<'_> {
             (n_along - 1, 0)
         };
         let lines = order(self.positions(f).len(), self.proj.lines_ascending(f));
-        // Traced in parallel; the order of the items does not depend on the threads.
-        let traced: Vec<(Vec<DVec2>, usize)> = lines
-            .par_iter()
-            .map(|&k| self.trace(f, k, t0, t1))
-            .collect();
+        let jobs: Vec<Job> = lines.iter().map(|&k| (f, k, t0, t1)).collect();
+        let (traced, evals) = self.trace_all(&jobs, lines.len());
         let mut items = Vec::with_capacity(lines.len());
-        let mut evals = 0;
-        for (&k, (pts, e)) in lines.iter().zip(traced) {
-            evals += e;
+        for (&k, pts) in lines.iter().zip(traced) {
             let anchors = items.len().checked_sub(1).into_iter().collect();
             items.push(self.item(f, k, pts, anchors));
         }
@@ -733,7 +812,6 @@ impl Lines3<'_> {
 
     /// The wireframe order (see the module doc), over every lattice line.
     fn wireframe(&self) -> (Vec<Item>, usize) {
-        use rayon::prelude::*;
         let p = self.proj.primary();
         let s = p.other();
         let n_s = self.positions(s).len();
@@ -744,29 +822,24 @@ impl Lines3<'_> {
         };
         let prim = order(self.positions(p).len(), self.proj.lines_ascending(p));
         let sec = order(n_s, self.proj.lines_ascending(s));
-        // Every line and piece is traced in parallel, then laid out in processing order.
-        let lines: Vec<(Vec<DVec2>, usize)> =
-            prim.par_iter().map(|&k| self.trace(p, k, t0, t1)).collect();
-        let pieces: Vec<(Vec<DVec2>, usize)> = (1..prim.len())
-            .into_par_iter()
-            .flat_map_iter(|t| {
-                let (kp, k) = (prim[t - 1], prim[t]);
-                sec.iter().map(move |&b| self.trace(s, b, kp, k))
-            })
-            .collect();
+        // Every line and piece is traced (in parallel), then laid out in processing order.
+        let mut jobs: Vec<Job> = prim.iter().map(|&k| (p, k, t0, t1)).collect();
+        for t in 1..prim.len() {
+            jobs.extend(sec.iter().map(|&b| (s, b, prim[t - 1], prim[t])));
+        }
+        let (mut traced, evals) = self.trace_all(&jobs, prim.len() + n_s);
+        let mut pieces = traced.split_off(prim.len()).into_iter();
+        let lines = traced;
         let mut items = Vec::with_capacity(lines.len() + pieces.len());
-        let mut evals = 0;
-        let mut pieces = pieces.into_iter();
         let mut prev: Option<usize> = None; // item index of the line before
-        for (&k, (pts, e)) in prim.iter().zip(lines) {
+        for (&k, pts) in prim.iter().zip(lines) {
             let mut anchors = Vec::new();
             if let Some(ip) = prev {
                 // Each piece is joined to the piece before it in the strip (the cells
                 // between them), and to the line in front where that piece does not reach.
                 let first = items.len();
                 for &b in &sec {
-                    let (pts, e) = pieces.next().expect("one piece per strip and line");
-                    evals += e;
+                    let pts = pieces.next().expect("one piece per strip and line");
                     let mut a = vec![ip];
                     if items.len() > first {
                         a.insert(0, items.len() - 1);
@@ -777,7 +850,6 @@ impl Lines3<'_> {
                 // to the strip's edge pieces.
                 anchors = vec![ip, first, items.len() - 1];
             }
-            evals += e;
             prev = Some(items.len());
             items.push(self.item(p, k, pts, anchors));
         }
@@ -1021,6 +1093,44 @@ mod tests {
         assert!(hi - lo > 0.99 * width, "drawing {lo}..{hi} on {width} mm");
         // Every grid line is drawn (nothing stands high enough to hide one).
         assert_eq!(d.paths.len(), 2 * 40, "{} paths", d.paths.len());
+    }
+
+    #[test]
+    fn refinement_that_cannot_converge_stays_within_the_scene_budget() {
+        // Far faster than any lattice: every line and piece spends its share. Without the
+        // scene budget each one-interval piece could spend 2·3^8 (5.8 M evaluations here).
+        let mut s = scene("sin(1e7*x)*cos(1e7*z)");
+        s.grid = (10, 10);
+        let p = prepare(&s).unwrap();
+        let (rx, rz) = p.occluders;
+        let (nx, nz) = (9 * rx + 1, 9 * rz + 1);
+        let intervals = nz * (nx - 1) + nx * (nz - 1);
+        // The budget; past it, in each of the two passes, 2 evaluations an interval and
+        // for each part of an interval still being cut (2 a depth) of every line and
+        // piece; edges aside (none here).
+        let jobs = nx * nz + nx + nz;
+        let past = 2 * (intervals + 2 * grid::MAX_DEPTH as usize * jobs);
+        let bound = nx * nz + SCENE_LINE_EVALS * (nx + nz) + 2 * past;
+        assert!(p.evaluations <= bound, "{} > {bound}", p.evaluations);
+        assert!(p.evaluations > nx * nz + SCENE_LINE_EVALS * (nx + nz) / 2);
+        // What was left undone is in the estimate.
+        assert!(p.error_estimate > 1.0, "{}", p.error_estimate);
+    }
+
+    #[test]
+    fn a_function_the_lattice_resolves_never_meets_the_scene_budget() {
+        // Stiff, but resolved (sin(1/x) but for the intervals next to x = 0, which
+        // MAX_DEPTH ends): the total stays far below the budget.
+        for expr in ["sin(1/x)", "tanh(50*x)", "exp(-10000*(x^2+z^2))"] {
+            let p = prepare(&scene(expr)).unwrap();
+            let (rx, rz) = p.occluders;
+            let lines = 39 * (rx + rz) + 2;
+            assert!(
+                p.evaluations < SCENE_LINE_EVALS * lines / 4,
+                "{expr}: {} evaluations",
+                p.evaluations
+            );
+        }
     }
 
     #[test]
