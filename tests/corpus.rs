@@ -1391,12 +1391,13 @@ fn corpus_of_extreme_inputs() {
 const REFERENCE_SAMPLES: usize = 8;
 
 /// The most work ([`reference_work`], in segment pairs) a case may cost the reference
-/// for it to be checked. Measured in release, two threads on two shared cores: a smooth
-/// surface at the default 40×40 grid with 2×2 occluders costs about 3e9 (1 to 3 s),
-/// tanh(50*x) and exp(20*x) with 8×1 occluders 2.2e10 (7 to 15 s), the whole table about
-/// 30 s; a grid of 1000×2 costs 4e11 (7 minutes), sin(1/x) and the narrow peak with the
+/// for it to be checked whole; a case that costs k times as much has every k-th item
+/// checked (against everything before it). Measured in release, two threads on two
+/// shared cores: a smooth surface at the default 40×40 grid with 2×2 occluders costs
+/// about 3e9 (1 to 3 s), tanh(50*x) and exp(20*x) with 8×1 occluders 2.2e10 (7 to 15 s);
+/// a grid of 1000×2 costs 4e11 (7 minutes whole), sin(1/x) and the narrow peak with the
 /// full 8×8 occluders 2e11 to 7e11.
-const REFERENCE_MAX_WORK: f64 = 3e10;
+const REFERENCE_MAX_WORK: f64 = 1e10;
 
 /// Fewer corpus cases compared than this is a failure: the mapping below lost track of
 /// the command line.
@@ -1464,14 +1465,15 @@ fn scene_of(args: &[String]) -> Result<Scene, String> {
 
 /// What became of one case.
 enum Compared {
-    /// Checked: items and points handed to the engine.
-    Yes { items: usize, points: usize },
+    /// Checked: items and points handed to the engine, and every how many-th item was
+    /// checked (1: all).
+    Yes {
+        items: usize,
+        points: usize,
+        stride: usize,
+    },
     /// Its command line has a setting [`scene_of`] does not map.
     Unmapped(String),
-    /// Some sample is NaN or cut (a hole, a pole, the y range).
-    NotFinite,
-    /// More than [`REFERENCE_MAX_WORK`].
-    TooBig(f64),
 }
 
 /// `remove_hidden`'s paths as its doc describes them, built from the engine's pieces of
@@ -1542,14 +1544,10 @@ fn compare_case(c: &Case) -> Result<Compared, String> {
     };
     let prepared = prepare(&scene).map_err(|e| format!("the library fails: {e}"))?;
     let items = &prepared.items;
-    if items.iter().flat_map(|i| &i.points).any(|p| !p.is_finite()) {
-        return Ok(Compared::NotFinite);
-    }
     let points: usize = items.iter().map(|i| i.points.len()).sum();
     let work = reference_work(items);
-    if work > REFERENCE_MAX_WORK {
-        return Ok(Compared::TooBig(work));
-    }
+    // A case too big to check whole has every k-th line checked, against everything.
+    let stride = (work / REFERENCE_MAX_WORK).ceil().max(1.0) as usize;
     let lines: Vec<common::Line> = items
         .iter()
         .map(|i| common::Line {
@@ -1558,7 +1556,7 @@ fn compare_case(c: &Case) -> Result<Compared, String> {
         })
         .collect();
     let pieces = common::run_engine(&lines, scene.tolerance);
-    common::check_pieces(&lines, &pieces, scene.tolerance, REFERENCE_SAMPLES)
+    common::check_pieces_every(&lines, &pieces, scene.tolerance, REFERENCE_SAMPLES, stride)
         .map_err(|e| format!("against the reference: {}", e.lines().next().unwrap_or("")))?;
     let (paths, _) = remove_hidden(items, scene.tolerance);
     if paths != paths_from(items, &pieces, scene.tolerance) {
@@ -1587,12 +1585,14 @@ fn compare_case(c: &Case) -> Result<Compared, String> {
     Ok(Compared::Yes {
         items: items.len(),
         points,
+        stride,
     })
 }
 
-/// Every successful corpus case that maps to a [`Scene`], with f finite at every sample
-/// and small enough for the brute force, agrees with the reference; and the binary draws
-/// exactly what the library draws for it.
+/// Every successful corpus case that maps to a [`Scene`] agrees with the reference (which
+/// knows about holes: undefined and cut samples are breaks), the largest ones on every
+/// k-th item (see [`REFERENCE_MAX_WORK`]); and the binary draws exactly what the library
+/// draws for it.
 #[test]
 fn corpus_agrees_with_the_reference() {
     let cases: Vec<Case> = corpus()
@@ -1619,28 +1619,26 @@ fn corpus_agrees_with_the_reference() {
         }
     });
     let mut failures = Vec::new();
-    let (mut compared, mut unmapped, mut not_finite, mut too_big) = (0, 0, 0, 0);
+    let (mut compared, mut unmapped, mut in_part) = (0, 0, 0);
     for (c, r) in cases.iter().zip(results) {
         let (r, secs) = r.into_inner().unwrap().expect("every case ran");
         match r {
-            Ok(Compared::Yes { items, points }) => {
+            Ok(Compared::Yes {
+                items,
+                points,
+                stride,
+            }) => {
                 compared += 1;
+                in_part += usize::from(stride > 1);
                 eprintln!(
-                    "  compared {:40} {items:6} items {points:7} points {secs:6.2} s",
+                    "  compared {:40} {items:6} items {points:7} points, every {stride:3}. \
+                     item checked, {secs:6.2} s",
                     c.name
                 );
             }
             Ok(Compared::Unmapped(why)) => {
                 unmapped += 1;
                 eprintln!("  skipped  {:40} unmapped: {why}", c.name);
-            }
-            Ok(Compared::NotFinite) => {
-                not_finite += 1;
-                eprintln!("  skipped  {:40} not finite everywhere", c.name);
-            }
-            Ok(Compared::TooBig(work)) => {
-                too_big += 1;
-                eprintln!("  skipped  {:40} work {work:.1e}", c.name);
             }
             Err(what) => failures.push(Failure {
                 case: c.name.to_string(),
@@ -1650,8 +1648,8 @@ fn corpus_agrees_with_the_reference() {
         }
     }
     eprintln!(
-        "reference: {compared} of {} Ok cases compared, skipped {unmapped} unmapped, \
-         {not_finite} not finite, {too_big} too big, in {:.1} s",
+        "reference: {compared} of {} Ok cases compared ({in_part} of them every k-th item \
+         only), skipped {unmapped} unmapped, in {:.1} s",
         cases.len(),
         t0.elapsed().as_secs_f64()
     );

@@ -315,28 +315,43 @@ pub fn check_pieces(
     tol: f64,
     n: usize,
 ) -> Result<Totals, String> {
+    check_pieces_every(lines, pieces, tol, n, 1)
+}
+
+/// [`check_pieces`] for every `stride`-th line only (lines 0, stride, 2·stride, …): each
+/// checked line against everything before it, so the cost falls by about `stride` for a
+/// scene too big to check whole.
+pub fn check_pieces_every(
+    lines: &[Line],
+    pieces: &[Pieces],
+    tol: f64,
+    n: usize,
+    stride: usize,
+) -> Result<Totals, String> {
     let mut model = Model::default();
     let mut t = Totals::default();
     for (i, line) in lines.iter().enumerate() {
         for &a in &line.anchors {
             assert!(a < i, "line {i}: its anchor {a} must come earlier");
         }
-        let verdict = model
-            .examine(&line.points, tol, n)
-            .map_err(|e| format!("line {i}: {e}"))?;
-        let own: Vec<Vec<DVec2>> = pieces[i].iter().map(|(p, _)| p.clone()).collect();
-        t.drawn += check_line(i, line, &verdict, &own, (&model, tol))?;
-        t.must += verdict.must_len;
-        t.spec += verdict.spec_len;
-        t.hidden += verdict.hidden_len;
-        t.total += verdict.total;
-        t.samples += verdict.samples.len();
-        t.must_samples += verdict.samples.iter().filter(|s| s.must).count();
-        t.hidden_samples += verdict
-            .samples
-            .iter()
-            .filter(|s| s.class == Class::Hidden)
-            .count();
+        if i % stride.max(1) == 0 {
+            let verdict = model
+                .examine(&line.points, tol, n)
+                .map_err(|e| format!("line {i}: {e}"))?;
+            let own: Vec<Vec<DVec2>> = pieces[i].iter().map(|(p, _)| p.clone()).collect();
+            t.drawn += check_line(i, line, &verdict, &own, (&model, tol))?;
+            t.must += verdict.must_len;
+            t.spec += verdict.spec_len;
+            t.hidden += verdict.hidden_len;
+            t.total += verdict.total;
+            t.samples += verdict.samples.len();
+            t.must_samples += verdict.samples.iter().filter(|s| s.must).count();
+            t.hidden_samples += verdict
+                .samples
+                .iter()
+                .filter(|s| s.class == Class::Hidden)
+                .count();
+        }
         model
             .add(
                 i,
