@@ -59,9 +59,9 @@ run_one() {
     [ -d "$seeds" ] && dirs+=("$seeds")
     local extra=()
     [ -f "dict/$target.dict" ] && extra+=("-dict=dict/$target.dict")
-    # plot: functions oscillating fast along both axes are slow by design (adaptive
-    # refinement is bounded per line, but the one-interval pieces of a wireframe still go
-    # to full depth; fuzz/regressions/plot/README.md), so timeouts are recorded in
+    # plot: a function oscillating far faster than the grid costs up to the scene's
+    # refinement budget and leaves that many segments of noise for the engine (seconds at
+    # large grids; fuzz/regressions/plot/README.md), so timeouts are recorded in
     # fuzz/artifacts/plot/ and fuzzing goes on.
     [ "$target" = plot ] && extra+=(-fork=1 -ignore_timeouts=1)
     local log="artifacts/$target/fuzz.log"

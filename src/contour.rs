@@ -21,13 +21,15 @@
 //! point with facing > 0; and where such a run ends next to a zero of the facing on its
 //! curve, with the curve hugging the straight line to that zero, the end belongs at the
 //! zero. [`Facing::fix`] applies both rules at the ends of every drawn run: it cuts a run
-//! that overshoots a zero back to it, and carries a run that stops short of one on to it
-//! along the true curve. Derivatives are central differences of f; the zero is found by
-//! bisection on the curve's parameter.
+//! that overshoots a zero back to it (the end on the curve, or on the drawn chord where the
+//! curve leaves the page between sparse samples). A run
+//! that stops short of a zero is left alone: from the curve alone a fold cannot be told
+//! from something in front that hides the rest. Derivatives are central differences of
+//! f; the zero is found by bisection on the curve's parameter.
 
 use glam::DVec2;
 
-use crate::drawing::{Family, Path};
+use crate::drawing::{Family, Page, Path};
 use crate::expr::Expression;
 use crate::grid::Clip;
 use crate::horizon::Kind;
@@ -66,16 +68,19 @@ pub struct Facing<'a> {
     x_range: (f64, f64),
     z_range: (f64, f64),
     clip: Clip,
+    /// The page, mm: no end is moved off it.
+    page: Page,
 }
 
 impl<'a> Facing<'a> {
-    /// The facing of `expr` under `proj` over the domain, within the y range `clip`;
-    /// `None` for a flat surface (nothing folds).
+    /// The facing of `expr` under `proj` over the domain, within the y range `clip`, for a
+    /// drawing on `page`; `None` for a flat surface (nothing folds).
     pub fn new(
         expr: &'a Expression,
         proj: Projection,
         (x_range, z_range): ((f64, f64), (f64, f64)),
         clip: Clip,
+        page: Page,
     ) -> Option<Facing<'a>> {
         let n = &proj.scaling;
         if n.hy.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
@@ -96,7 +101,12 @@ impl<'a> Facing<'a> {
             x_range,
             z_range,
             clip,
+            page,
         })
+    }
+
+    fn on_page(&self, p: DVec2) -> bool {
+        (0.0..=self.page.width).contains(&p.x) && (0.0..=self.page.height).contains(&p.y)
     }
 
     /// The facing at world (x, z); NaN where f is undefined next to it.
@@ -257,7 +267,14 @@ impl<'a> Facing<'a> {
                 i -= 1;
                 if v > 0.0 {
                     let t = self.zero(family, at, s, ts[i], ts[i + 1]);
-                    let q = self.page(family, at, t);
+                    let mut q = self.page(family, at, t);
+                    if !self.on_page(q) {
+                        // Between sparse samples the curve may leave the page, which is
+                        // fitted to the samples: then the end is put on the drawn chord.
+                        let (a, b) = (path.points[i], path.points[i + 1]);
+                        let w = ((t - ts[i]) / (ts[i + 1] - ts[i])).clamp(0.0, 1.0);
+                        q = a + (b - a) * w;
+                    }
                     path.points.truncate(i + 1);
                     if q.is_finite() && q != path.points[i] {
                         path.points.push(q);
@@ -286,7 +303,11 @@ mod tests {
         p.scale = 30.0;
         p.ox = 100.0;
         p.oy = 100.0;
-        Facing::new(expr, p, ((-3.0, 3.0), (-3.0, 3.0)), Clip::NONE).unwrap()
+        let page = Page {
+            width: 200.0,
+            height: 200.0,
+        };
+        Facing::new(expr, p, ((-3.0, 3.0), (-3.0, 3.0)), Clip::NONE, page).unwrap()
     }
 
     #[test]

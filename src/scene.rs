@@ -980,6 +980,7 @@ pub fn fix_fold_ends(scene: &Scene, prepared: &Prepared, paths: &mut Vec<Path>) 
         prepared.projection,
         ranges,
         prepared.clip,
+        scene.page,
     ) {
         Some(f) => {
             f.fix(paths, scene.tolerance);

@@ -378,3 +378,36 @@ fn silhouette_stays_within_its_combinatorial_bound() {
         "band records after each line: {sizes:?}"
     );
 }
+
+/// regressions/plot/off-page-huge-values: with values near f64::MAX a hidden run was
+/// drawn half a page below the page.
+#[test]
+fn huge_values_stay_on_the_page() {
+    let mut s = Scene::new(Expression::parse("(1e308)*sin((1.75)*x)*cos((-9.875)*z)").unwrap());
+    s.x_range = (4.0, 5.625);
+    s.z_range = (-10.0, -8.125);
+    s.grid = (9, 4);
+    s.lines = Lines::Both;
+    s.occlusion = Occlusion::Lines;
+    s.refine = Refine::Uniform(2);
+    s.view = View::new(-292.0, 0.0).unwrap();
+    s.page = Page {
+        width: 1.0,
+        height: 1.0,
+    };
+    s.margin = 0.0;
+    s.tolerance = 0.01;
+    s.height = 0.5;
+    s.want_hidden = true;
+    let d = plot(&s).unwrap();
+    for (k, p) in d.paths.iter().enumerate() {
+        for q in &p.points {
+            assert!(
+                (0.0..=1.0).contains(&q.x) && (0.0..=1.0).contains(&q.y),
+                "path {k} ({:?}, {} points) has {q:?} off the page",
+                p.kind,
+                p.points.len()
+            );
+        }
+    }
+}
