@@ -247,7 +247,7 @@ fn polyline(u: &mut Unstructured, lines: &[&Vec<DVec2>]) -> Result<Vec<DVec2>> {
         let prev = pts.last().copied().unwrap_or(DVec2::ZERO);
         let p = if zigzag {
             let k = pts.len() as f64;
-            let x = if pts.len() % 2 == 0 {
+            let x = if pts.len().is_multiple_of(2) {
                 k * step
             } else {
                 k * step - 1.5 * step
