@@ -322,35 +322,85 @@ fn refined(g: &[f64], r: usize) -> Positions {
     out
 }
 
-/// The chord sag, page mm, of lines across grid intervals along one axis: from the largest
-/// page second difference of the samples along that axis (sag ≈ |Δ²|/8); the occluder
+/// The sag, page mm, that the surface between neighbouring lines of one family shows
+/// beyond them on the page, per grid interval across the family: `along_x` for the
+/// z-lines (at the xᵢ, split by occluders along x), else for the x-lines. The occluder
 /// count it sets is capped by [`MAX_OCCLUDER_REFINE`] anyway, so a pole cannot blow it up.
+///
+/// The largest of two estimates over the grid, from second differences of the page
+/// samples (sag ≈ |Δ²|/8):
+/// * the chord sag of the crossing lines (for z-lines, the x-lines) across one interval;
+/// * the *envelope sag*: where the surface folds, the true silhouette is the envelope of
+///   the family, and between two lines it bulges beyond both by the sag of the path that
+///   crosses the family along the lines' page normal — not along the crossing lines,
+///   which also slide along the family: that path's second difference adds the mixed
+///   difference and the family's own curvature, Δ² = Δ²ₓₓ + 2b·Δ²ₓ𝓏 + b²·Δ²𝓏𝓏 with
+///   b = −(Pₓ·P𝓏)/|P𝓏|² for the z-lines (its normal component counts), counted only
+///   where the family folds within an interval (elsewhere the strips between lines
+///   cover the surface). Without this term
+///   the wave `sin(x)*cos(z)` (grid 15, view 30,30) peeked through 0.064 mm at 0.05 mm.
+///   It is left out where |b| > 1 (the families within 45° of each other on the page):
+///   there the other family's b is below 1 (their product is cos² of the page angle) and
+///   its own estimate bounds the silhouette, which either family's lines trace.
 fn sag(page: &[DVec2], nx: usize, nz: usize, along_x: bool) -> f64 {
-    let mut sags: Vec<f64> = Vec::new();
     let at = |i: usize, j: usize| page[j * nx + i];
+    let mut worst: f64 = 0.0;
+    let mut see = |v: f64| {
+        if v.is_finite() {
+            worst = worst.max(v);
+        }
+    };
     if along_x {
         for j in 0..nz {
             for i in 1..nx.saturating_sub(1) {
-                let d = at(i - 1, j) - 2.0 * at(i, j) + at(i + 1, j);
-                if d.is_finite() {
-                    sags.push(d.length() / 8.0);
-                }
+                see((at(i - 1, j) - 2.0 * at(i, j) + at(i + 1, j)).length() / 8.0);
             }
         }
     } else {
         for j in 1..nz.saturating_sub(1) {
             for i in 0..nx {
-                let d = at(i, j - 1) - 2.0 * at(i, j) + at(i, j + 1);
-                if d.is_finite() {
-                    sags.push(d.length() / 8.0);
-                }
+                see((at(i, j - 1) - 2.0 * at(i, j) + at(i, j + 1)).length() / 8.0);
             }
         }
     }
-    if sags.is_empty() {
-        return 0.0;
+    for j in 1..nz.saturating_sub(1) {
+        for i in 1..nx.saturating_sub(1) {
+            let c = at(i, j);
+            let (px, pz) = (
+                0.5 * (at(i + 1, j) - at(i - 1, j)),
+                0.5 * (at(i, j + 1) - at(i, j - 1)),
+            );
+            let dxx = at(i - 1, j) - 2.0 * c + at(i + 1, j);
+            let dzz = at(i, j - 1) - 2.0 * c + at(i, j + 1);
+            let dxz =
+                0.25 * (at(i + 1, j + 1) - at(i + 1, j - 1) - at(i - 1, j + 1) + at(i - 1, j - 1));
+            // The family's tangent, its crossing derivative, the crossing difference and
+            // the own difference.
+            let (t, cross, across, own) = if along_x {
+                (pz, px, dxx, dzz)
+            } else {
+                (px, pz, dzz, dxx)
+            };
+            let t2 = t.length_squared();
+            if !(t2 > 0.0) {
+                continue;
+            }
+            let b = -px.dot(pz) / t2;
+            if b.abs() > 1.0 {
+                continue;
+            }
+            let n = t.perp() / t2.sqrt();
+            // The lines' offset along the normal, d(s) over the crossing index s: its
+            // slope d′ = n·P_cross and curvature d″. The strip between two lines is
+            // covered, so the surface bulges beyond them only where d turns within it:
+            // where the family folds, |d′| < |d″| within one interval.
+            let curv = n.dot(across + 2.0 * b * dxz + b * b * own).abs();
+            if n.dot(cross).abs() < curv {
+                see(curv / 8.0);
+            }
+        }
     }
-    sags.iter().copied().fold(0.0, f64::max)
+    worst
 }
 
 /// How many occluder intervals a grid interval needs so that a sag of `sag` mm falls
