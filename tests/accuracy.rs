@@ -979,19 +979,19 @@ fn across_contour(i: usize) {
 }
 
 #[test]
-#[ignore = "known limitation (issue 4): nothing is wrongly drawn since runs are cut at folds (src/contour.rs), but runs that stop short of a fold are left out by up to 0.36 mm along the line"]
+#[ignore = "stricter than issue 4 (it measures along the line): nothing is wrongly drawn, but runs that stop short of a fold leave points out by up to 0.355 mm along the line"]
 fn gaussian_bump_is_drawn_as_the_true_surface_shows_it() {
     strict(0);
 }
 
 #[test]
-#[ignore = "known limitation (issue 4): near-grazing edges of the domain: drawn up to 1.9 mm along the line (3.7 mm before src/contour.rs) for 0.064 mm across the contour"]
+#[ignore = "stricter than issue 4 (it measures along the line): near-grazing edges of the domain: drawn up to 1.27 mm along the line for 0.031 mm across the contour; left out up to 0.18 mm along for 0.013 mm across"]
 fn wave_is_drawn_as_the_true_surface_shows_it() {
     strict(1);
 }
 
 #[test]
-#[ignore = "known limitation (issue 4): runs that stop short of a fold: left out by up to 0.18 mm along the line (one point drawn 0.06 mm off)"]
+#[ignore = "stricter than issue 4 (it measures along the line): left out up to 0.18 mm along the line, one point drawn 0.063 mm along (0.047 mm across the contour)"]
 fn steep_step_is_drawn_as_the_true_surface_shows_it() {
     strict(2);
 }
@@ -1002,19 +1002,18 @@ fn plane_is_drawn_as_the_true_surface_shows_it() {
 }
 
 #[test]
-#[ignore = "known limitation (issue 4): the x-line z = 1.2857 stops 0.57 mm short of the fold at x = -0.668, leaving out points up to 0.62 mm from the true silhouette across (at --tolerance 0.0125 too); nothing drawn is hidden across"]
+#[ignore = "known limitation (issue 4): the x-line z = 1.2857 stops 0.57 mm short of the fold at x = -0.668, leaving out points 0.62 mm from the true silhouette (the same at --tolerance 0.0125; lines z: 0.053 mm); nothing drawn is hidden"]
 fn gaussian_bump_hides_within_the_tolerance_across_contours() {
     across_contour(0);
 }
 
 #[test]
-#[ignore = "known limitation (issue 4): hidden by up to 0.064 mm across the contour at the default 0.05 mm tolerance (0.014 mm at --tolerance 0.0125)"]
 fn wave_hides_within_the_tolerance_across_contours() {
     across_contour(1);
 }
 
 #[test]
-#[ignore = "known limitation (issue 4): lines x leave out points up to 0.34 mm from the true silhouette across (none at --tolerance 0.0125); what is drawn is hidden by at most 0.047 mm"]
+#[ignore = "known limitation (issue 4): lines x leave out points up to 0.34 mm from the true silhouette (none at --tolerance 0.0125); what is drawn is hidden by at most 0.047 mm"]
 fn steep_step_hides_within_the_tolerance_across_contours() {
     across_contour(2);
 }
