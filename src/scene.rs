@@ -382,7 +382,8 @@ fn sag(page: &[DVec2], nx: usize, nz: usize, along_x: bool) -> f64 {
                 (px, pz, dzz, dxx)
             };
             let t2 = t.length_squared();
-            if !(t2 > 0.0) {
+            // No tangent (or a subnormal one, whose b would overflow): nothing to say.
+            if !t2.is_normal() {
                 continue;
             }
             let b = -px.dot(pz) / t2;
