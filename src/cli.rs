@@ -54,7 +54,8 @@ pub struct Cli {
     pub occlusion: OcclusionArg,
 
     /// Sample each line adaptively until it is within MM of the true curve on the page
-    /// (at most 4096 pieces per grid interval).
+    /// (at most 6561 pieces per grid interval); what is hidden is then decided to within
+    /// about twice MM.
     #[arg(long, value_name = "MM", default_value_t = horizon::scene::DEFAULT_SAMPLING_MM, conflicts_with = "samples")]
     pub tolerance: f64,
 

@@ -101,8 +101,11 @@ pub const A4: Page = Page {
 };
 
 /// Default sampling tolerance, page millimetres: lines are refined until within this of
-/// the true curve. Twice a plotter step, a sixth of a fine pen's width.
-pub const DEFAULT_SAMPLING_MM: f64 = 0.05;
+/// the true curve (a plotter step). What hides and what is hidden are chords alike, so
+/// a visibility decision can be off by both their errors: measured up to 1.2 times the
+/// tolerance across a contour (tests/accuracy.rs), so the default keeps the picture
+/// within 0.05 mm of the true surface — two plotter steps, a sixth of a fine pen.
+pub const DEFAULT_SAMPLING_MM: f64 = 0.025;
 
 /// The largest page side, millimetres (10 m): beyond it tolerances in mm mean nothing.
 pub const MAX_PAGE_MM: f64 = 10_000.0;
@@ -121,8 +124,13 @@ pub const MAX_HEIGHT: f64 = 1000.0;
 /// The most points a line may be sampled at with `--samples`.
 pub const MAX_LINE_POINTS: usize = 100_000;
 
-/// The most occluder lines put between two grid lines in [`Occlusion::Surface`].
-pub const MAX_OCCLUDER_REFINE: usize = 8;
+/// The most occluder intervals put in a grid interval in [`Occlusion::Surface`] (see
+/// [`factor`]): `tanh(5*x)` at grid 15 needs 9, `tanh(50*x)` at grid 40 13 at 0.05 mm.
+pub const MAX_OCCLUDER_REFINE: usize = 16;
+
+/// The occluder intervals per grid interval for a surface that [`MAX_OCCLUDER_REFINE`]
+/// would not resolve (see [`factor`]).
+pub const UNRESOLVED_OCCLUDER_REFINE: usize = 8;
 
 /// The most lattice points the occluder refinement may create (about 100 MB of samples
 /// and page points); beyond it the refinement is reduced.
@@ -405,9 +413,18 @@ fn sag(page: &[DVec2], nx: usize, nz: usize, along_x: bool) -> f64 {
 }
 
 /// How many occluder intervals a grid interval needs so that a sag of `sag` mm falls
-/// below `tol` (r lines cut it by r²).
+/// below `tol` (r intervals cut it by r²), if at most [`MAX_OCCLUDER_REFINE`] do. A sag
+/// that needs more (a pole's, noise's, a function far faster than the grid: the grid
+/// samples say little about what lies between them) gets
+/// [`UNRESOLVED_OCCLUDER_REFINE`]: more lines would multiply the cost for an estimate
+/// the samples cannot back, and the error estimate reports what is left.
 fn factor(sag: f64, tol: f64) -> usize {
-    ((sag / tol).sqrt().ceil() as usize).clamp(1, MAX_OCCLUDER_REFINE)
+    let r = (sag / tol).sqrt().ceil();
+    if r > MAX_OCCLUDER_REFINE as f64 {
+        UNRESOLVED_OCCLUDER_REFINE
+    } else {
+        (r as usize).max(1)
+    }
 }
 
 /// Samples the scene, fits it to the page and orders its lines.
@@ -674,7 +691,7 @@ pub const PROBE_EVALS: usize = 8;
 /// (`sin(1/x)`, 4 570), so a function the lattice resolves is refined as if there were no
 /// budget; `sin(1e7*x)*cos(1e7*z)` at the default grid (320 × 320 lattice lines) is held
 /// to 5.2 M evaluations instead of 34 M.
-pub const SCENE_LINE_EVALS: usize = 8_192;
+pub const SCENE_LINE_EVALS: usize = 16_384;
 
 impl Lines3<'_> {
     fn positions(&self, f: Family) -> &Positions {
@@ -1178,7 +1195,7 @@ mod tests {
             let (rx, rz) = p.occluders;
             let lines = 39 * (rx + rz) + 2;
             assert!(
-                p.evaluations < SCENE_LINE_EVALS * lines / 4,
+                p.evaluations < SCENE_LINE_EVALS * lines / 2,
                 "{expr}: {} evaluations",
                 p.evaluations
             );

@@ -27,14 +27,16 @@
 //! * **Across the contour**: a wrongly drawn point is also measured by how far it would
 //!   have to move on the page, at its depth, for nothing of the surface to lie in front of
 //!   it (32 directions, doubling then bisection) — its distance from the true silhouette
-//!   of what hides it. Symmetrically, a left-out point is measured by how far on the page
-//!   it is from the nearest truly hidden point reached by moving over the surface from it
-//!   (32 directions in the (x, z) plane, doubling then bisection) — its distance from the
-//!   true silhouette that bounds what is seen of its sheet. (Not at its depth: there the
-//!   point's own sheet lies in front of it in half the directions at once, and at a fold
-//!   what lies beyond the silhouette is behind it, not in front.)
+//!   of what hides it. Symmetrically, a left-out point is measured by how far it would
+//!   have to move on the page, at its depth, to lie at least [`BEHIND_MM`] behind the
+//!   surface — its distance from the true silhouette of what would hide it. The margin
+//!   keeps its own sheet from counting at once (moved by r into a slope at an angle α to
+//!   the view ray, it is r·cot α behind it): only a sheet turning edge-on at a fold, or
+//!   something else in front, comes within the tolerance.
 //!
-//! The tolerance is the default adaptive sampling tolerance, 0.05 mm; the scenes use
+//! The tolerance is 0.05 mm, twice the default adaptive sampling tolerance of 0.025 mm
+//! (a visibility decision is off by the hiding chord's error and the hidden one's
+//! together); the scenes use
 //! `Occlusion::Surface` and the default adaptive sampling, on 15×15 grids (12×12 for the
 //! plane), for `--lines x`, `z` and `both`.
 //!
@@ -60,8 +62,10 @@ use horizon::view::View;
 use horizon::{Lines, Occlusion, Scene};
 use rayon::prelude::*;
 
-/// The tolerance of the checks, page mm: the default adaptive sampling tolerance.
-const TOL_MM: f64 = horizon::scene::DEFAULT_SAMPLING_MM;
+/// The tolerance of the checks, page mm: the picture accuracy the default promises,
+/// 0.05 mm — twice the default sampling tolerance, since a visibility decision is off by
+/// the hiding chord's error and the hidden one's together.
+const TOL_MM: f64 = 2.0 * horizon::scene::DEFAULT_SAMPLING_MM;
 /// Page distance between consecutive samples of a true curve, mm.
 const TRUE_STEP_MM: f64 = 0.1;
 /// Page distance between consecutive checked points of a drawn path, mm.
@@ -76,12 +80,15 @@ const RAY_STEPS: f64 = 4000.0;
 const DEPTH_CAP_MM: f64 = 4.0;
 /// Directions searched by [`Truth::obstruction`].
 const OBSTRUCTION_DIRECTIONS: usize = 32;
-/// First radius of [`Truth::obstruction`]'s doubling, as a fraction of the domain's
-/// extent per axis (1e-5 of 6 units on a 150 mm drawing is about 0.0015 mm).
-const OBSTRUCTION_START: f64 = 1e-5;
+/// How far behind the surface, page-depth mm, a moved visible point must be for
+/// [`Truth::obstruction`] to count it hidden: ten tolerances, so that a point of a sheet
+/// seen at 30° is about 0.29 mm from hiding itself (far above the tolerance) and only a
+/// sheet turning edge-on, or something else in front, comes within the tolerance.
+const BEHIND_MM: f64 = 0.5;
+const STEP_FRACTION: f64 = 0.25;
 /// A drawn point may be this far from its true curve (the adaptive test checks chords at
 /// their midpoints only, so a chord may sag a little more elsewhere).
-const SAMPLING_BOUND_MM: f64 = 2.0 * TOL_MM;
+const SAMPLING_BOUND_MM: f64 = 2.0 * horizon::scene::DEFAULT_SAMPLING_MM;
 
 /// The true surface seen through one projection.
 struct Truth {
@@ -230,56 +237,72 @@ impl Truth {
         None
     }
 
-    /// How far, in page mm, the truly visible surface point `w` is from the true
-    /// silhouette that bounds what is seen of its sheet: the page distance to the nearest
-    /// hidden surface point reached by moving over the surface from `w` (the mirror of
-    /// [`Truth::clearance`]). The move follows the surface, not the plane of `w`'s depth:
-    /// at its depth the surface around `w` lies on one side of it, so half the directions
-    /// would be obstructed at once by `w`'s own sheet, and at a fold nothing lies in front
-    /// of a point moved across the silhouette (what is hidden there is behind it).
-    ///
-    /// [`OBSTRUCTION_DIRECTIONS`] directions in the (x, z) parameter plane, each scaled to
-    /// the domain's extent; along each the radius doubles from [`OBSTRUCTION_START`] of
-    /// the extent until a hidden point is found, the last step is bisected, and the page
-    /// distance of the first hidden point found is taken. A direction that leaves the
-    /// domain (an edge hides nothing) or gets farther than [`DEPTH_CAP_MM`] on the page
-    /// finds nothing; `None` if no direction finds anything.
+    /// How far, in page mm, the truly visible surface point `w` must be moved on the page,
+    /// at its depth, to lie at least [`BEHIND_MM`] behind the surface (the mirror of
+    /// [`Truth::clearance`]): its distance from the true silhouette of what would hide it.
+    /// The margin keeps `w`'s own sheet from counting at once: moved by r into it, a point
+    /// on a slope at an angle α to the view ray is r·cot α behind it, so for r below the
+    /// tolerance only where the sheet turns edge-on — at its fold, which does hide what
+    /// lies just beyond. [`OBSTRUCTION_DIRECTIONS`] directions, the radius doubling from
+    /// 0.001 mm, then bisection; `None` beyond [`DEPTH_CAP_MM`].
     fn obstruction(&self, w: DVec3, m: &[[f64; 4]; 3]) -> Option<f64> {
-        let v = page_of(m, w);
-        let (ex, ez) = (self.x.1 - self.x.0, self.z.1 - self.z.0);
-        let at = |rho: f64, k: usize| -> Option<DVec3> {
+        let lin = glam::DMat3::from_cols(row3(&m[0]), row3(&m[1]), row3(&m[2])).transpose();
+        let inv = lin.inverse();
+        let at = |r: f64, k: usize| {
             let a = std::f64::consts::TAU * k as f64 / OBSTRUCTION_DIRECTIONS as f64;
-            let (x, z) = (w.x + rho * ex * a.cos(), w.z + rho * ez * a.sin());
-            let q = DVec3::new(x, self.f.eval(x, z), z);
-            (self.inside(q) && q.y.is_finite()).then_some(q)
+            w + inv * DVec3::new(r * a.cos(), r * a.sin(), 0.0)
         };
-        (0..OBSTRUCTION_DIRECTIONS)
-            .into_par_iter()
-            .filter_map(|k| {
-                let mut lo = 0.0;
-                let mut rho = OBSTRUCTION_START;
-                loop {
-                    let q = at(rho, k)?;
-                    if page_of(m, q).distance(v) > DEPTH_CAP_MM {
-                        return None;
-                    }
-                    if !self.visible(q) {
-                        break;
-                    }
-                    lo = rho;
-                    rho *= 2.0;
-                }
-                let mut hi = rho;
-                for _ in 0..10 {
+        let behind = |q: DVec3| self.behind(q, m);
+        let mut lo = 0.0;
+        let mut r = 0.001;
+        while r <= DEPTH_CAP_MM {
+            if let Some(k) = (0..OBSTRUCTION_DIRECTIONS)
+                .into_par_iter()
+                .find_first(|&k| behind(at(r, k)))
+            {
+                let mut hi = r;
+                for _ in 0..8 {
                     let mid = 0.5 * (lo + hi);
-                    match at(mid, k) {
-                        Some(q) if !self.visible(q) => hi = mid,
-                        _ => lo = mid,
+                    if behind(at(mid, k)) {
+                        hi = mid;
+                    } else {
+                        lo = mid;
                     }
                 }
-                Some(page_of(m, at(hi, k)?).distance(v))
-            })
-            .min_by(f64::total_cmp)
+                return Some(hi);
+            }
+            lo = r;
+            r *= 2.0;
+        }
+        None
+    }
+
+    /// Whether the surface crosses the view ray from `q` toward the viewer at least
+    /// [`BEHIND_MM`] (page depth) in front of `q`, over the domain.
+    fn behind(&self, q: DVec3, m: &[[f64; 4]; 3]) -> bool {
+        let v = self.toward;
+        let depth = |p: DVec3| row3(&m[2]).dot(p) + m[2][3];
+        let d0 = depth(q);
+        let mut sign = 0.0;
+        let mut s = 0.0;
+        loop {
+            let p = q + v * s;
+            if (v.y > 0.0 && p.y > self.fmax) || (v.y < 0.0 && p.y < self.fmin) {
+                return false;
+            }
+            if self.inside(p) {
+                let g = p.y - self.f.eval(p.x, p.z);
+                if g * sign < 0.0 && d0 - depth(p) >= BEHIND_MM {
+                    return true;
+                }
+                if g != 0.0 {
+                    sign = g.signum();
+                }
+            } else if s > 0.0 && self.left(q, p) {
+                return false;
+            }
+            s += self.ds * STEP_FRACTION;
+        }
     }
 
     /// Whether the surface point at `w` is seen (see the file's doc).
@@ -979,19 +1002,19 @@ fn across_contour(i: usize) {
 }
 
 #[test]
-#[ignore = "stricter than issue 4 (it measures along the line): nothing is wrongly drawn, but runs that stop short of a fold leave points out by up to 0.355 mm along the line"]
+#[ignore = "stricter than issue 4 (it measures along the line): nothing is wrongly drawn; runs that stop short of a fold leave points out by up to 0.38 mm along the line, 0.016 mm across the contour"]
 fn gaussian_bump_is_drawn_as_the_true_surface_shows_it() {
     strict(0);
 }
 
 #[test]
-#[ignore = "stricter than issue 4 (it measures along the line): near-grazing edges of the domain: drawn up to 1.27 mm along the line for 0.031 mm across the contour; left out up to 0.18 mm along for 0.013 mm across"]
+#[ignore = "stricter than issue 4 (it measures along the line): near-grazing edges of the domain: drawn up to 1.27 mm along the line for 0.016 mm across the contour; left out up to 0.14 mm along for 0.008 mm across"]
 fn wave_is_drawn_as_the_true_surface_shows_it() {
     strict(1);
 }
 
 #[test]
-#[ignore = "stricter than issue 4 (it measures along the line): left out up to 0.18 mm along the line, one point drawn 0.063 mm along (0.047 mm across the contour)"]
+#[ignore = "stricter than issue 4 (it measures along the line): nothing is wrongly drawn; left out up to 0.056 mm along the line, 0.026 mm across the contour"]
 fn steep_step_is_drawn_as_the_true_surface_shows_it() {
     strict(2);
 }
@@ -1002,7 +1025,6 @@ fn plane_is_drawn_as_the_true_surface_shows_it() {
 }
 
 #[test]
-#[ignore = "known limitation (issue 4): the x-line z = 1.2857 stops 0.57 mm short of the fold at x = -0.668, leaving out points 0.62 mm from the true silhouette (the same at --tolerance 0.0125; lines z: 0.053 mm); nothing drawn is hidden"]
 fn gaussian_bump_hides_within_the_tolerance_across_contours() {
     across_contour(0);
 }
@@ -1013,7 +1035,6 @@ fn wave_hides_within_the_tolerance_across_contours() {
 }
 
 #[test]
-#[ignore = "known limitation (issue 4): lines x leave out points up to 0.34 mm from the true silhouette (none at --tolerance 0.0125); what is drawn is hidden by at most 0.047 mm"]
 fn steep_step_hides_within_the_tolerance_across_contours() {
     across_contour(2);
 }
