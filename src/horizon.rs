@@ -1788,41 +1788,20 @@ mod tests {
 
     #[test]
     fn anchor_with_a_break_leaves_the_hole_open() {
-        let mut h = Horizon::new(0.01);
-        let a = [
-            (0.0, 0.0),
-            (4.0, 0.0),
-            (f64::NAN, f64::NAN),
-            (6.0, 0.0),
-            (10.0, 0.0),
-        ];
-        run(&mut h, &a, None);
-        run(&mut h, &[(0.0, 2.0), (10.0, 2.0)], Some(&a));
-        assert_eq!(h.covered_at(2.0), vec![(0.0, 2.0)]);
-        assert_eq!(h.covered_at(5.0), vec![(2.0, 2.0)]);
-    }
-
-    #[test]
-    fn a_lone_point_of_an_anchor_joins_nothing() {
         let nan = f64::NAN;
-        // Two lone points: no segment, so no anchor at all.
-        let lone = pl(&[(88.0, 0.0), (nan, nan), (86.0, 0.0)]);
-        assert!(Anchor::new(&lone).is_none());
-        // A lone point between two runs: at its X the strip is open.
-        let mut h = Horizon::new(0.01);
-        let a = [
-            (0.0, 0.0),
-            (4.0, 0.0),
-            (nan, nan),
-            (5.0, 3.0),
-            (nan, nan),
-            (6.0, 0.0),
-            (10.0, 0.0),
-        ];
-        run(&mut h, &a, None);
-        run(&mut h, &[(0.0, 2.0), (10.0, 2.0)], Some(&a));
-        assert_eq!(h.covered_at(2.0), vec![(0.0, 2.0)]);
-        assert_eq!(h.covered_at(5.0), vec![(2.0, 2.0)]);
+        let broken = vec![(0.0, 0.0), (4.0, 0.0), (nan, nan), (6.0, 0.0), (10.0, 0.0)];
+        // A lone point between two breaks has no segment: at its X the strip is open too.
+        let mut lone = broken.clone();
+        lone.splice(3..3, [(5.0, 3.0), (nan, nan)]);
+        for a in [broken, lone] {
+            let mut h = Horizon::new(0.01);
+            run(&mut h, &a, None);
+            run(&mut h, &[(0.0, 2.0), (10.0, 2.0)], Some(&a));
+            assert_eq!(h.covered_at(2.0), vec![(0.0, 2.0)], "{a:?}");
+            assert_eq!(h.covered_at(5.0), vec![(2.0, 2.0)], "{a:?}");
+        }
+        // Lone points only: no anchor at all.
+        assert!(Anchor::new(&pl(&[(88.0, 0.0), (nan, nan), (86.0, 0.0)])).is_none());
     }
 
     #[test]

@@ -78,13 +78,15 @@ const RAY_STEPS: f64 = 4000.0;
 /// The across-contour measures ([`Truth::clearance`], [`Truth::obstruction`]) look this
 /// far on the page, mm; beyond it a point counts as infinitely far from the silhouette.
 const DEPTH_CAP_MM: f64 = 4.0;
-/// Directions searched by [`Truth::obstruction`].
+/// Directions searched around a point by [`Truth::nearest_on_page`].
 const OBSTRUCTION_DIRECTIONS: usize = 32;
 /// How far behind the surface, page-depth mm, a moved visible point must be for
 /// [`Truth::obstruction`] to count it hidden: ten tolerances, so that a point of a sheet
 /// seen at 30° is about 0.29 mm from hiding itself (far above the tolerance) and only a
 /// sheet turning edge-on, or something else in front, comes within the tolerance.
 const BEHIND_MM: f64 = 0.5;
+/// [`Truth::behind`] marches in this fraction of the visibility march's step: a ray that
+/// grazes a sheet crosses it twice within a short stretch.
 const STEP_FRACTION: f64 = 0.25;
 /// A drawn point may be this far from its true curve (the adaptive test checks chords at
 /// their midpoints only, so a chord may sag a little more elsewhere).
@@ -206,35 +208,10 @@ impl Truth {
     }
 
     /// How far, in page mm, the hidden surface point `w` must be moved on the page (at its
-    /// depth) for nothing to lie in front of it: the radius of the nearest clear point
-    /// among 32 directions, located by doubling from 0.001 mm and then bisection; `None`
-    /// beyond [`DEPTH_CAP_MM`].
+    /// depth) for nothing to lie in front of it: its distance from the true silhouette of
+    /// what hides it ([`Truth::nearest_on_page`]).
     fn clearance(&self, w: DVec3, m: &[[f64; 4]; 3]) -> Option<f64> {
-        let lin = glam::DMat3::from_cols(row3(&m[0]), row3(&m[1]), row3(&m[2])).transpose();
-        let inv = lin.inverse();
-        let at = |r: f64, k: usize| {
-            let a = std::f64::consts::TAU * k as f64 / 32.0;
-            w + inv * DVec3::new(r * a.cos(), r * a.sin(), 0.0)
-        };
-        let mut lo = 0.0;
-        let mut r = 0.001;
-        while r <= DEPTH_CAP_MM {
-            if let Some(k) = (0..32).find(|&k| self.clear(at(r, k))) {
-                let mut hi = r;
-                for _ in 0..8 {
-                    let mid = 0.5 * (lo + hi);
-                    if self.clear(at(mid, k)) {
-                        hi = mid;
-                    } else {
-                        lo = mid;
-                    }
-                }
-                return Some(hi);
-            }
-            lo = r;
-            r *= 2.0;
-        }
-        None
+        self.nearest_on_page(w, m, |q| self.clear(q))
     }
 
     /// How far, in page mm, the truly visible surface point `w` must be moved on the page,
@@ -243,27 +220,37 @@ impl Truth {
     /// The margin keeps `w`'s own sheet from counting at once: moved by r into it, a point
     /// on a slope at an angle α to the view ray is r·cot α behind it, so for r below the
     /// tolerance only where the sheet turns edge-on — at its fold, which does hide what
-    /// lies just beyond. [`OBSTRUCTION_DIRECTIONS`] directions, the radius doubling from
-    /// 0.001 mm, then bisection; `None` beyond [`DEPTH_CAP_MM`].
+    /// lies just beyond.
     fn obstruction(&self, w: DVec3, m: &[[f64; 4]; 3]) -> Option<f64> {
+        self.nearest_on_page(w, m, |q| self.behind(q, m))
+    }
+
+    /// The page radius of the nearest point around `w`, at its depth, for which `hit`
+    /// holds: [`OBSTRUCTION_DIRECTIONS`] directions, the radius doubling from 0.001 mm,
+    /// then the last step bisected; `None` beyond [`DEPTH_CAP_MM`].
+    fn nearest_on_page(
+        &self,
+        w: DVec3,
+        m: &[[f64; 4]; 3],
+        hit: impl Fn(DVec3) -> bool + Sync,
+    ) -> Option<f64> {
         let lin = glam::DMat3::from_cols(row3(&m[0]), row3(&m[1]), row3(&m[2])).transpose();
         let inv = lin.inverse();
         let at = |r: f64, k: usize| {
             let a = std::f64::consts::TAU * k as f64 / OBSTRUCTION_DIRECTIONS as f64;
             w + inv * DVec3::new(r * a.cos(), r * a.sin(), 0.0)
         };
-        let behind = |q: DVec3| self.behind(q, m);
         let mut lo = 0.0;
         let mut r = 0.001;
         while r <= DEPTH_CAP_MM {
             if let Some(k) = (0..OBSTRUCTION_DIRECTIONS)
                 .into_par_iter()
-                .find_first(|&k| behind(at(r, k)))
+                .find_first(|&k| hit(at(r, k)))
             {
                 let mut hi = r;
                 for _ in 0..8 {
                     let mid = 0.5 * (lo + hi);
-                    if behind(at(mid, k)) {
+                    if hit(at(mid, k)) {
                         hi = mid;
                     } else {
                         lo = mid;
