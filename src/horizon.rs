@@ -522,17 +522,31 @@ impl Horizon {
         line: &[DVec2],
         anchors: &[&Anchor],
         out: &mut PieceBuf,
+        hidden: Option<&mut PieceBuf>,
+    ) {
+        self.process_with(line, anchors.iter().copied(), out, hidden);
+    }
+
+    /// [`Horizon::process_into`] with the anchors from an iterator, so that a caller that
+    /// keeps its anchors elsewhere need not collect them into a slice for every line.
+    ///
+    /// # Panics
+    /// If there are more than [`MAX_ANCHORS`] anchors.
+    pub fn process_with<'b, 'c: 'b>(
+        &mut self,
+        line: &[DVec2],
+        anchors: impl IntoIterator<Item = &'b Anchor<'c>>,
+        out: &mut PieceBuf,
         mut hidden: Option<&mut PieceBuf>,
     ) {
         let mut list = [(&[][..], 0u64); MAX_ANCHORS];
-        assert!(
-            anchors.len() <= MAX_ANCHORS,
-            "at most {MAX_ANCHORS} anchors"
-        );
-        for (slot, a) in list.iter_mut().zip(anchors) {
-            *slot = (&a.pts[..], a.id);
+        let mut count = 0;
+        for a in anchors {
+            assert!(count < MAX_ANCHORS, "at most {MAX_ANCHORS} anchors");
+            list[count] = (&a.pts[..], a.id);
+            count += 1;
         }
-        let anchors = &list[..anchors.len()];
+        let anchors = &list[..count];
         let mut pts = std::mem::take(&mut self.scratch.line);
         let mut rev = std::mem::take(&mut self.scratch.rev);
         let first_of_call = out.starts.len();

@@ -1,8 +1,12 @@
 //! The scene: all settings of one plot, and the pipeline that turns them into a drawing.
 //!
 //! [`prepare`] samples the expression, fits the projection to the page and lists the lines
-//! as [`Item`]s in the order the horizon engine must see them; [`remove_hidden`] runs the
+//! as [`Items`] in the order the horizon engine must see them; [`remove_hidden`] runs the
 //! engine over them and collects the visible runs; [`plot`] does both.
+//!
+//! The items are held flat (one array of points for all of them, and a small fixed record
+//! per item): a wireframe has one item per strip piece, a million at 1000², and one heap
+//! block or two each would cost more than tracing them.
 //!
 //! # Order of a wireframe (`Lines::Both`)
 //! Following the lecture (slides 13–14), the *primary* family is the one closer to
@@ -263,14 +267,18 @@ pub fn check_range(what: &str, (lo, hi): (f64, f64)) -> Result<()> {
     Ok(())
 }
 
-/// One line handed to the horizon engine.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Item {
+/// The most anchors one item has: a far line of a wireframe strip is joined to the line in
+/// front and to the strip's two edge pieces (see [`Lines3::wireframe`]).
+pub const MAX_ITEM_ANCHORS: usize = 3;
+
+/// One line handed to the horizon engine, as [`Items`] hands it out.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Item<'a> {
     /// Page points in processing order; NaN points are breaks.
-    pub points: Vec<DVec2>,
+    pub points: &'a [DVec2],
     /// The earlier items this one is joined to by surface: at each page X the strip
     /// reaches from this line to the first of them that is defined there.
-    pub anchors: Vec<usize>,
+    pub anchors: &'a [u32],
     /// Whether its visible pieces are drawn (otherwise it only hides).
     pub draw: bool,
     /// The family of the curve it belongs to.
@@ -280,6 +288,104 @@ pub struct Item {
     pub line: usize,
     /// The curve's constant coordinate: z for x-lines, x for z-lines.
     pub at: f64,
+}
+
+/// What [`Items`] keeps of an item besides its points.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Meta {
+    /// Where its points end in [`Items::points`] (they start where the item before ends).
+    end: usize,
+    anchors: [u32; MAX_ITEM_ANCHORS],
+    n_anchors: u8,
+    draw: bool,
+    family: Family,
+    line: usize,
+    at: f64,
+}
+
+/// The lines handed to the horizon engine, in processing order: the points of all of them
+/// in one array, and per item a fixed record.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Items {
+    points: Vec<DVec2>,
+    meta: Vec<Meta>,
+}
+
+impl Items {
+    /// No items.
+    pub fn new() -> Items {
+        Items::default()
+    }
+
+    /// How many items there are.
+    pub fn len(&self) -> usize {
+        self.meta.len()
+    }
+
+    /// Whether there are none.
+    pub fn is_empty(&self) -> bool {
+        self.meta.is_empty()
+    }
+
+    /// Item `i`.
+    ///
+    /// # Panics
+    /// If `i` is not below [`Items::len`].
+    pub fn get(&self, i: usize) -> Item<'_> {
+        let m = &self.meta[i];
+        let start = if i == 0 { 0 } else { self.meta[i - 1].end };
+        Item {
+            points: &self.points[start..m.end],
+            anchors: &m.anchors[..m.n_anchors as usize],
+            draw: m.draw,
+            family: m.family,
+            line: m.line,
+            at: m.at,
+        }
+    }
+
+    /// The items in order.
+    pub fn iter(&self) -> impl ExactSizeIterator<Item = Item<'_>> + '_ {
+        (0..self.len()).map(|i| self.get(i))
+    }
+
+    /// The points of all items, one after the other.
+    pub fn points(&self) -> &[DVec2] {
+        &self.points
+    }
+
+    /// Appends an item with the fields of [`Item`].
+    ///
+    /// # Panics
+    /// If it has more than [`MAX_ITEM_ANCHORS`] anchors or one does not fit in a `u32`.
+    pub fn push(
+        &mut self,
+        points: &[DVec2],
+        anchors: &[usize],
+        draw: bool,
+        family: Family,
+        line: usize,
+        at: f64,
+    ) {
+        assert!(
+            anchors.len() <= MAX_ITEM_ANCHORS,
+            "at most {MAX_ITEM_ANCHORS} anchors per item"
+        );
+        let mut a = [0u32; MAX_ITEM_ANCHORS];
+        for (slot, &x) in a.iter_mut().zip(anchors) {
+            *slot = u32::try_from(x).expect("anchor index fits in u32");
+        }
+        self.points.extend_from_slice(points);
+        self.meta.push(Meta {
+            end: self.points.len(),
+            anchors: a,
+            n_anchors: anchors.len() as u8,
+            draw,
+            family,
+            line,
+            at,
+        });
+    }
 }
 
 /// A scene ready for hidden-line removal.
@@ -302,7 +408,7 @@ pub struct Prepared {
     /// is larger.
     pub error_estimate: f64,
     /// The lines, in processing order.
-    pub items: Vec<Item>,
+    pub items: Items,
 }
 
 /// Positions along one axis: the coordinate, and the grid index if it is a grid line.
@@ -529,13 +635,9 @@ fn build(
 /// Scales and moves every item point, and the projection with them, so that the drawing
 /// fills the page less its margins and is centred: refinement can find points beyond the
 /// grid samples that the first fit saw. The map is a similarity, so relative errors keep.
-fn refit(items: &mut [Item], proj: Projection, page: Page, margin: f64) -> Projection {
+fn refit(items: &mut Items, proj: Projection, page: Page, margin: f64) -> Projection {
     let (mut lo, mut hi) = (DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY));
-    for p in items
-        .iter()
-        .flat_map(|i| i.points.iter())
-        .filter(|p| p.is_finite())
-    {
+    for p in items.points.iter().filter(|p| p.is_finite()) {
         lo = DVec2::new(lo.x.min(p.x), lo.y.min(p.y));
         hi = DVec2::new(hi.x.max(p.x), hi.y.max(p.y));
     }
@@ -565,11 +667,9 @@ fn refit(items: &mut [Item], proj: Projection, page: Page, margin: f64) -> Proje
         let q = new_lo + (p - lo) * k;
         DVec2::new(q.x.clamp(0.0, page.width), q.y.clamp(0.0, page.height))
     };
-    for item in items.iter_mut() {
-        for p in item.points.iter_mut() {
-            if p.is_finite() {
-                *p = map(*p);
-            }
+    for p in items.points.iter_mut() {
+        if p.is_finite() {
+            *p = map(*p);
         }
     }
     let o = map(DVec2::new(proj.ox, proj.oy));
@@ -621,11 +721,19 @@ impl Lines3<'_> {
     /// Traces line `k` of family `f` from lattice point `t0` to `t1` (either direction),
     /// refined; returns the points and the evaluations made.
     fn trace(&self, f: Family, k: usize, t0: usize, t1: usize) -> (Vec<DVec2>, usize) {
+        let mut out = Vec::new();
+        let evals = self.trace_into(f, k, t0, t1, &mut out);
+        (out, evals)
+    }
+
+    /// [`Lines3::trace`] into `out`, which must be empty (the tracer compares each point
+    /// with the one before); returns the evaluations made.
+    fn trace_into(&self, f: Family, k: usize, t0: usize, t1: usize, out: &mut Vec<DVec2>) -> usize {
+        debug_assert!(out.is_empty(), "the tracer starts a fresh line");
         let c = self.positions(f)[k].0;
         let along = self.positions(f.other());
         let expr = &self.scene.expression;
         let proj = self.proj;
-        let mut out = Vec::new();
         let (ylo, yhi) = self.y_extent;
         let beyond: std::cell::Cell<Option<(f64, f64)>> = std::cell::Cell::new(None);
         let mut tracer = grid::Tracer {
@@ -647,7 +755,7 @@ impl Lines3<'_> {
             refine: self.scene.refine,
             evals: 0,
             max_dev: 0.0,
-            out: &mut out,
+            out: &mut *out,
         };
         let n = along.len();
         let page_at = |t: usize| match f {
@@ -691,23 +799,31 @@ impl Lines3<'_> {
             let (l0, h0) = b.unwrap_or((self.y_extent.0, self.y_extent.1));
             *b = Some((l0.min(lo), h0.max(hi)));
         }
-        (out, evals)
+        evals
     }
 
-    fn item(&self, f: Family, k: usize, points: Vec<DVec2>, anchors: Vec<usize>) -> Item {
+    /// Appends line `k` of family `f` to `items`.
+    fn push_item(
+        &self,
+        items: &mut Items,
+        f: Family,
+        k: usize,
+        points: &[DVec2],
+        anchors: &[usize],
+    ) {
         let (at, grid_index) = self.positions(f)[k];
-        Item {
+        items.push(
             points,
             anchors,
-            draw: self.scene.lines.draws(f) && grid_index.is_some(),
-            family: f,
-            line: grid_index.unwrap_or(usize::MAX),
+            self.scene.lines.draws(f) && grid_index.is_some(),
+            f,
+            grid_index.unwrap_or(usize::MAX),
             at,
-        }
+        );
     }
 
     /// Whole lines of one family, front to back, each anchored to the one before.
-    fn single(&self, f: Family) -> (Vec<Item>, usize) {
+    fn single(&self, f: Family) -> (Items, usize) {
         use rayon::prelude::*;
         let n_along = self.positions(f.other()).len();
         let (t0, t1) = if self.proj.points_ascending(f) {
@@ -721,18 +837,18 @@ impl Lines3<'_> {
             .par_iter()
             .map(|&k| self.trace(f, k, t0, t1))
             .collect();
-        let mut items = Vec::with_capacity(lines.len());
+        let mut items = Items::new();
         let mut evals = 0;
         for (&k, (pts, e)) in lines.iter().zip(traced) {
             evals += e;
-            let anchors = items.len().checked_sub(1).into_iter().collect();
-            items.push(self.item(f, k, pts, anchors));
+            let before: Option<usize> = items.len().checked_sub(1);
+            self.push_item(&mut items, f, k, &pts, before.as_slice());
         }
         (items, evals)
     }
 
     /// The wireframe order (see the module doc), over every lattice line.
-    fn wireframe(&self) -> (Vec<Item>, usize) {
+    fn wireframe(&self) -> (Items, usize) {
         use rayon::prelude::*;
         let p = self.proj.primary();
         let s = p.other();
@@ -745,41 +861,59 @@ impl Lines3<'_> {
         let prim = order(self.positions(p).len(), self.proj.lines_ascending(p));
         let sec = order(n_s, self.proj.lines_ascending(s));
         // Every line and piece is traced in parallel, then laid out in processing order.
+        // The pieces of one strip go into one buffer (points, and where each piece ends):
+        // one allocation per strip rather than per piece.
         let lines: Vec<(Vec<DVec2>, usize)> =
             prim.par_iter().map(|&k| self.trace(p, k, t0, t1)).collect();
-        let pieces: Vec<(Vec<DVec2>, usize)> = (1..prim.len())
+        let strips: Vec<(Vec<DVec2>, Vec<usize>, usize)> = (1..prim.len())
             .into_par_iter()
-            .flat_map_iter(|t| {
+            .map(|t| {
                 let (kp, k) = (prim[t - 1], prim[t]);
-                sec.iter().map(move |&b| self.trace(s, b, kp, k))
+                let (mut pts, mut ends, mut evals) = (Vec::new(), Vec::with_capacity(sec.len()), 0);
+                let mut one = Vec::new();
+                for &b in &sec {
+                    one.clear();
+                    evals += self.trace_into(s, b, kp, k, &mut one);
+                    pts.extend_from_slice(&one);
+                    ends.push(pts.len());
+                }
+                (pts, ends, evals)
             })
             .collect();
-        let mut items = Vec::with_capacity(lines.len() + pieces.len());
+        // Not reserved: the buffers of the strips are freed as they are copied, and a
+        // growing array only touches the memory it fills.
+        let mut items = Items::new();
         let mut evals = 0;
-        let mut pieces = pieces.into_iter();
+        let mut strips = strips.into_iter();
         let mut prev: Option<usize> = None; // item index of the line before
         for (&k, (pts, e)) in prim.iter().zip(lines) {
-            let mut anchors = Vec::new();
+            let mut anchors: &[usize] = &[];
+            let edges;
             if let Some(ip) = prev {
                 // Each piece is joined to the piece before it in the strip (the cells
                 // between them), and to the line in front where that piece does not reach.
                 let first = items.len();
-                for &b in &sec {
-                    let (pts, e) = pieces.next().expect("one piece per strip and line");
-                    evals += e;
-                    let mut a = vec![ip];
-                    if items.len() > first {
-                        a.insert(0, items.len() - 1);
+                let (strip, ends, e) = strips.next().expect("one strip per line after the first");
+                evals += e;
+                let mut start = 0;
+                for (&b, &end) in sec.iter().zip(&ends) {
+                    let piece = &strip[start..end];
+                    start = end;
+                    let before = items.len();
+                    if before > first {
+                        self.push_item(&mut items, s, b, piece, &[before - 1, ip]);
+                    } else {
+                        self.push_item(&mut items, s, b, piece, &[ip]);
                     }
-                    items.push(self.item(s, b, pts, a));
                 }
                 // The far line is joined to the near one, and beyond the near one's ends
                 // to the strip's edge pieces.
-                anchors = vec![ip, first, items.len() - 1];
+                edges = [ip, first, items.len() - 1];
+                anchors = &edges;
             }
             evals += e;
             prev = Some(items.len());
-            items.push(self.item(p, k, pts, anchors));
+            self.push_item(&mut items, p, k, &pts, anchors);
         }
         (items, evals)
     }
@@ -816,14 +950,99 @@ pub struct Stats {
 /// Runs the horizon engine over `items` and collects the visible runs of the drawn ones.
 /// Runs of one curve that meet end to end (the pieces of a z-line across strips) become
 /// one path; paths shorter than `tolerance` are dropped.
-pub fn remove_hidden(items: &[Item], tolerance: f64) -> (Vec<Path>, Stats) {
+pub fn remove_hidden(items: &Items, tolerance: f64) -> (Vec<Path>, Stats) {
     remove_hidden_with(items, tolerance, false)
 }
 
+/// The anchors of the items, each made when an item first names it and dropped after the
+/// last item that names it: only those of about one strip are alive at a time. Making
+/// them in that order matters — an anchor takes its segment identifiers when it is made,
+/// and the engine prefers the older of two equal bounds.
+struct AnchorCache<'a> {
+    /// Per item: its slot in `slots`, or [`AnchorCache::NONE`] / [`AnchorCache::GONE`].
+    slot: Vec<u32>,
+    /// Per item: the last item that names it as an anchor.
+    last_use: Vec<u32>,
+    /// The anchors alive (`None`: the line joins no strip, see [`Anchor::new`]).
+    slots: Vec<Option<Anchor<'a>>>,
+    free: Vec<u32>,
+}
+
+impl<'a> AnchorCache<'a> {
+    /// Not made yet.
+    const NONE: u32 = u32::MAX;
+    /// Made and dropped after its last use.
+    const GONE: u32 = u32::MAX - 1;
+
+    fn new(items: &Items) -> AnchorCache<'a> {
+        let mut last_use = vec![0u32; items.len()];
+        for (i, m) in items.meta.iter().enumerate() {
+            for &a in &m.anchors[..m.n_anchors as usize] {
+                let u = &mut last_use[a as usize];
+                *u = (*u).max(i as u32);
+            }
+        }
+        AnchorCache {
+            slot: vec![Self::NONE; items.len()],
+            last_use,
+            slots: Vec::new(),
+            free: Vec::new(),
+        }
+    }
+
+    /// Makes the anchors of `item` that are not made yet.
+    fn make(&mut self, items: &'a Items, item: &Item) {
+        for &a in item.anchors {
+            let a = a as usize;
+            if self.slot[a] == Self::NONE {
+                let anchor = Anchor::new(items.get(a).points);
+                let s = match self.free.pop() {
+                    Some(s) => {
+                        self.slots[s as usize] = anchor;
+                        s
+                    }
+                    None => {
+                        self.slots.push(anchor);
+                        (self.slots.len() - 1) as u32
+                    }
+                };
+                self.slot[a] = s;
+            }
+        }
+    }
+
+    /// The anchors of `item` that join a strip, in its order.
+    fn of<'s>(&'s self, item: &Item<'s>) -> impl Iterator<Item = &'s Anchor<'a>> + 's {
+        item.anchors.iter().filter_map(move |&a| {
+            let s = self.slot[a as usize];
+            debug_assert!(s != Self::NONE && s != Self::GONE, "anchor {a} not made");
+            self.slots[s as usize].as_ref()
+        })
+    }
+
+    /// Drops the anchors that item `i` was the last to name.
+    fn release(&mut self, i: usize, item: &Item) {
+        for &a in item.anchors {
+            let a = a as usize;
+            let s = self.slot[a];
+            if self.last_use[a] as usize == i && s != Self::GONE {
+                self.slots[s as usize] = None;
+                self.free.push(s);
+                self.slot[a] = Self::GONE;
+            }
+        }
+    }
+}
+
 /// [`remove_hidden`], with the hidden runs of drawn lines too if `want_hidden`.
-pub fn remove_hidden_with(items: &[Item], tolerance: f64, want_hidden: bool) -> (Vec<Path>, Stats) {
+pub fn remove_hidden_with(items: &Items, tolerance: f64, want_hidden: bool) -> (Vec<Path>, Stats) {
+    assert!(
+        items.len() < AnchorCache::GONE as usize,
+        "at most {} items",
+        AnchorCache::GONE
+    );
     let mut engine = Horizon::new(tolerance);
-    let mut anchors: Vec<Option<Option<Anchor>>> = vec![None; items.len()];
+    let mut anchors = AnchorCache::new(items);
     let mut paths: Vec<Path> = Vec::new();
     // The index in `paths` of the last path of each curve (by family, then grid index),
     // to join runs that meet.
@@ -838,27 +1057,19 @@ pub fn remove_hidden_with(items: &[Item], tolerance: f64, want_hidden: bool) -> 
     let mut stats = Stats::default();
     let mut buf = PieceBuf::default();
     let mut hidden_buf = PieceBuf::default();
-    for item in items {
+    for (i, item) in items.iter().enumerate() {
         stats.segments_in += item.points.len().saturating_sub(1);
-        for &a in &item.anchors {
-            if anchors[a].is_none() {
-                anchors[a] = Some(Anchor::new(&items[a].points));
-            }
-        }
-        let list: Vec<&Anchor> = item
-            .anchors
-            .iter()
-            .filter_map(|&a| anchors[a].as_ref().and_then(|x| x.as_ref()))
-            .collect();
+        anchors.make(items, &item);
         buf.clear();
         hidden_buf.clear();
         let want = want_hidden && item.draw;
-        engine.process_into(
-            &item.points,
-            &list,
+        engine.process_with(
+            item.points,
+            anchors.of(&item),
             &mut buf,
             want.then_some(&mut hidden_buf),
         );
+        anchors.release(i, &item);
         if !item.draw {
             continue;
         }
@@ -982,11 +1193,11 @@ mod tests {
             .map(|i| i.line)
             .collect();
         assert_eq!(xs, vec![0, 1, 2, 3]);
-        let zs: Vec<usize> = p.items[1..4].iter().map(|i| i.line).collect();
+        let zs: Vec<usize> = (1..4).map(|i| p.items.get(i).line).collect();
         assert_eq!(zs, vec![0, 1, 2]);
-        assert_eq!(p.items[1].anchors, vec![0]);
-        assert_eq!(p.items[2].anchors, vec![1, 0]);
-        assert_eq!(p.items[4].anchors, vec![0, 1, 3]);
+        assert_eq!(p.items.get(1).anchors, [0]);
+        assert_eq!(p.items.get(2).anchors, [1, 0]);
+        assert_eq!(p.items.get(4).anchors, [0, 1, 3]);
     }
 
     #[test]
@@ -1029,7 +1240,7 @@ mod tests {
         s.view = View::new(30.0, 90.0).unwrap();
         s.grid = (6, 6);
         let p = prepare(&s).unwrap();
-        let drawn_in: f64 = p.items.iter().map(|i| length(&i.points)).sum();
+        let drawn_in: f64 = p.items.iter().map(|i| length(i.points)).sum();
         let (paths, _) = remove_hidden(&p.items, s.tolerance);
         let drawn: f64 = paths.iter().map(|p| length(&p.points)).sum();
         assert!(

@@ -34,7 +34,7 @@ use std::time::{Duration, Instant};
 
 use horizon::expr::Expression;
 use horizon::grid::Refine;
-use horizon::scene::{prepare, remove_hidden, Item, Scene, DEFAULT_SAMPLING_MM};
+use horizon::scene::{prepare, remove_hidden, Items, Scene, DEFAULT_SAMPLING_MM};
 use horizon::view::View;
 use horizon::{Drawing, Lines, Occlusion, Path as DrawnPath};
 use serde_json::Value;
@@ -1478,7 +1478,7 @@ enum Compared {
 /// every item: the pieces of drawn items in order, each continuing the last path of its
 /// curve and kind if it starts within `JOIN_MM` of that path's end, and paths shorter
 /// than the tolerance dropped. So the pieces the reference checks are what is drawn.
-fn paths_from(items: &[Item], pieces: &[common::Pieces], tolerance: f64) -> Vec<DrawnPath> {
+fn paths_from(items: &Items, pieces: &[common::Pieces], tolerance: f64) -> Vec<DrawnPath> {
     let mut paths: Vec<DrawnPath> = Vec::new();
     let mut last = std::collections::HashMap::new();
     for (item, pieces) in items.iter().zip(pieces) {
@@ -1513,7 +1513,7 @@ fn paths_from(items: &[Item], pieces: &[common::Pieces], tolerance: f64) -> Vec<
 /// as many as the earlier segments over its page X, against each of them; so the sum over
 /// segments of the square of the segments that share a column of page X with it
 /// ([`common::reference::BUCKET`] wide, as the reference indexes them).
-fn reference_work(items: &[Item]) -> f64 {
+fn reference_work(items: &Items) -> f64 {
     let column = |x: f64| (x / common::reference::BUCKET).floor() as i64;
     let spans = || {
         items.iter().flat_map(|i| {
@@ -1542,7 +1542,7 @@ fn compare_case(c: &Case) -> Result<Compared, String> {
     };
     let prepared = prepare(&scene).map_err(|e| format!("the library fails: {e}"))?;
     let items = &prepared.items;
-    if items.iter().flat_map(|i| &i.points).any(|p| !p.is_finite()) {
+    if items.points().iter().any(|p| !p.is_finite()) {
         return Ok(Compared::NotFinite);
     }
     let points: usize = items.iter().map(|i| i.points.len()).sum();
@@ -1553,8 +1553,8 @@ fn compare_case(c: &Case) -> Result<Compared, String> {
     let lines: Vec<common::Line> = items
         .iter()
         .map(|i| common::Line {
-            points: i.points.clone(),
-            anchors: i.anchors.clone(),
+            points: i.points.to_vec(),
+            anchors: i.anchors.iter().map(|&a| a as usize).collect(),
         })
         .collect();
     let pieces = common::run_engine(&lines, scene.tolerance);

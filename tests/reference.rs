@@ -375,8 +375,8 @@ fn check_scene(case: &SceneCase, n: usize) -> Result<Totals, String> {
         .items
         .iter()
         .map(|it| Line {
-            points: it.points.clone(),
-            anchors: it.anchors.clone(),
+            points: it.points.to_vec(),
+            anchors: it.anchors.iter().map(|&a| a as usize).collect(),
         })
         .collect();
     check_lines(&lines, scene.tolerance, n).map_err(|e| {
