@@ -9,7 +9,8 @@
 //! cut pen-up travel: greedy nearest end, then a bounded 2-opt pass. Everything is
 //! deterministic: the same drawing gives the same plan.
 
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet};
+use std::hash::{BuildHasherDefault, Hasher};
 
 use glam::DVec2;
 
@@ -32,6 +33,40 @@ pub const TWO_OPT_WINDOW: usize = 24;
 
 /// Passes of the 2-opt improvement.
 pub const TWO_OPT_PASSES: usize = 4;
+
+/// A fast hasher for the integer keys of this module (quantised points): the maps here
+/// are only looked up, never iterated, so their hashing decides nothing but speed, and
+/// keys come from our own drawing, not from an adversary. (Multiply-rotate, as in
+/// rustc's FxHasher.)
+#[derive(Debug, Clone, Copy, Default)]
+struct FastHasher(u64);
+
+impl Hasher for FastHasher {
+    fn write(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.write_u64(u64::from(b));
+        }
+    }
+
+    fn write_u64(&mut self, v: u64) {
+        const K: u64 = 0xf135_7aea_2e62_a9c5;
+        self.0 = (self.0 ^ v).wrapping_mul(K).rotate_left(26);
+    }
+
+    fn write_i64(&mut self, v: i64) {
+        self.write_u64(v as u64);
+    }
+
+    fn write_usize(&mut self, v: usize) {
+        self.write_u64(v as u64);
+    }
+
+    fn finish(&self) -> u64 {
+        self.0
+    }
+}
+
+type FastBuild = BuildHasherDefault<FastHasher>;
 
 /// What becomes of hidden parts of lines.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -188,14 +223,14 @@ pub fn plan(paths: &[Path], style: &Style, start: DVec2) -> Plan {
     pen_list.sort_unstable();
     pen_list.dedup();
     for pen in pen_list {
-        let of_pen: Vec<Vec<DVec2>> = runs
-            .iter()
+        // Each run is of one pen: move its points out rather than copy them.
+        let mut of_pen: Vec<Vec<DVec2>> = runs
+            .iter_mut()
             .filter(|r| r.pen == pen)
-            .map(|r| r.points.clone())
+            .map(|r| std::mem::take(&mut r.points))
             .collect();
         // Repeats go first, so that a run and its double are not joined into one stroke
         // that goes there and back.
-        let mut of_pen = of_pen;
         dedupe(&mut of_pen, res);
         let mut strokes = join(of_pen);
         for s in &mut strokes {
@@ -271,10 +306,10 @@ pub fn dashes(points: &[DVec2], (on, off): (f64, f64), phase: &mut f64) -> Vec<V
 }
 
 /// Joins polylines that meet end to end (within 1 nm) into longer ones.
-fn join(lines: Vec<Vec<DVec2>>) -> Vec<Vec<DVec2>> {
+fn join(mut lines: Vec<Vec<DVec2>>) -> Vec<Vec<DVec2>> {
     const Q: f64 = 1e6; // 1 nm cells
     let key = |p: DVec2| ((p.x * Q).round() as i64, (p.y * Q).round() as i64);
-    let mut ends: HashMap<(i64, i64), Vec<(usize, bool)>> = HashMap::new();
+    let mut ends: HashMap<(i64, i64), Vec<(usize, bool)>, FastBuild> = HashMap::default();
     for (i, l) in lines.iter().enumerate() {
         ends.entry(key(l[0])).or_default().push((i, false));
         ends.entry(key(l[l.len() - 1])).or_default().push((i, true));
@@ -296,7 +331,8 @@ fn join(lines: Vec<Vec<DVec2>>) -> Vec<Vec<DVec2>> {
             continue;
         }
         used[i] = true;
-        let mut chain: Vec<DVec2> = lines[i].clone();
+        // A line is read no more once it is used: its points can be moved.
+        let mut chain: Vec<DVec2> = std::mem::take(&mut lines[i]);
         // Forward from the end, then backward from the start.
         while let Some((j, at_end)) = take(chain[chain.len() - 1], &mut used) {
             let l = &lines[j];
@@ -358,13 +394,15 @@ pub fn simplify(points: &[DVec2], tol: f64) -> Vec<DVec2> {
 /// direction.
 fn dedupe(strokes: &mut Vec<Vec<DVec2>>, res: f64) {
     let q = |p: &DVec2| ((p.x / res).round() as i64, (p.y / res).round() as i64);
-    let mut seen = std::collections::HashSet::new();
+    let mut seen: HashSet<Vec<(i64, i64)>, FastBuild> = HashSet::default();
     strokes.retain(|s| {
-        let f: Vec<(i64, i64)> = s.iter().map(q).collect();
-        let mut r = f.clone();
-        r.reverse();
-        let canon = if f <= r { f } else { r };
-        seen.insert(canon)
+        let mut f: Vec<(i64, i64)> = s.iter().map(q).collect();
+        // The smaller of the two directions, compared as the slices would be, without
+        // making the reversed copy unless it is the one kept.
+        if f.iter().rev().lt(f.iter()) {
+            f.reverse();
+        }
+        seen.insert(f)
     });
 }
 
@@ -446,9 +484,11 @@ fn order(strokes: Vec<Vec<DVec2>>, start: DVec2) -> Vec<Vec<DVec2>> {
         at = if end { s[0] } else { s[s.len() - 1] };
     }
     two_opt(&strokes, &mut seq, start);
+    let mut strokes = strokes;
+    // Each stroke comes once in `seq`: move it.
     seq.into_iter()
         .map(|(i, rev)| {
-            let mut s = strokes[i].clone();
+            let mut s = std::mem::take(&mut strokes[i]);
             if rev {
                 s.reverse();
             }
