@@ -644,18 +644,32 @@ impl Horizon {
         let tol = self.tolerance;
         let mut pieces = Pieces::new(out);
         let mut hidden_pieces = hidden_out.map(Pieces::new);
-        let mut emit = std::mem::take(&mut self.scratch.emit);
+        // Borrowed field by field, so the scratch buffers need not be moved out and back.
+        let Horizon {
+            left,
+            right,
+            scratch: sc,
+            ends,
+            ..
+        } = self;
+        let Scratch {
+            group,
+            splits,
+            bands,
+            hidden,
+            grown,
+            emit,
+            ..
+        } = sc;
         emit.open = false;
-        let mut sc = std::mem::take(&mut self.scratch);
 
         // The sweep starts at the start of the slab that holds `a`, so that a slab split
         // at `a` can be merged back if nothing changed there.
-        let mut u = match self.right.last() {
+        let mut u = match right.last() {
             Some(r) if r.x0 < a => r.x0,
             _ => a,
         };
         let mut j = 0usize; // current segment of the line: line[j]..line[j+1]
-        let mut ends = std::mem::take(&mut self.ends);
         let mut ks = [0usize; MAX_ANCHORS];
         for (kn, an) in ks.iter_mut().zip(anchors) {
             *kn = an.0.partition_point(|p| p.x <= a).saturating_sub(1);
@@ -670,24 +684,24 @@ impl Horizon {
             }
             if u >= group_end {
                 // Zero-width slabs at u belong before whatever starts at u.
-                if matches!(self.right.last(), Some(r) if r.x0 == r.x1 && r.x0 <= u) {
-                    emit.flush(&mut self.left);
-                    while let Some(r) = self.right.last() {
+                if matches!(right.last(), Some(r) if r.x0 == r.x1 && r.x0 <= u) {
+                    emit.flush(left);
+                    while let Some(r) = right.last() {
                         if r.x0 == r.x1 && r.x0 <= u {
-                            self.left.push(*r);
-                            self.right.pop();
+                            left.push(*r);
+                            right.pop();
                         } else {
                             break;
                         }
                     }
                 }
-                sc.group.clear();
-                match self.right.last() {
+                group.clear();
+                match right.last() {
                     Some(&first) if first.x0 <= u => {
-                        while let Some(r) = self.right.last() {
+                        while let Some(r) = right.last() {
                             if r.same_slab(&first) {
-                                sc.group.push(*r);
-                                self.right.pop();
+                                group.push(*r);
+                                right.pop();
                             } else {
                                 break;
                             }
@@ -750,14 +764,6 @@ impl Horizon {
             };
             debug_assert!(v > u, "sweep must advance: {u} -> {v}");
 
-            let Scratch {
-                group,
-                splits,
-                bands,
-                hidden,
-                grown,
-                ..
-            } = &mut sc;
             let inputs = Inputs {
                 line,
                 line_id,
@@ -769,7 +775,7 @@ impl Horizon {
             if !line_here {
                 bands.clear();
                 bands.extend((0..group.len() as u32).map(old_band));
-                emit.push(u, v, bands, &inputs, &mut self.left);
+                emit.push(u, v, bands, &inputs, left);
                 u = v;
                 continue;
             }
@@ -787,7 +793,7 @@ impl Horizon {
                 // changes nothing, beyond it it is a band of its own (the general path).
                 let q_in = anchor_here && within(seg_at(anchor, k, u), seg_at(anchor, k, v));
                 if (q_in || !anchor_here) && within(pu, pv) {
-                    emit.push(u, v, &[old_band(0)], &inputs, &mut self.left);
+                    emit.push(u, v, &[old_band(0)], &inputs, left);
                     u = v;
                     continue;
                 }
@@ -811,7 +817,7 @@ impl Horizon {
                         lo: Src::Line(j32),
                         hi: Src::Old { r: 0, hi: true },
                     };
-                    emit.push(u, v, &[band], &inputs, &mut self.left);
+                    emit.push(u, v, &[band], &inputs, left);
                     u = v;
                     continue;
                 }
@@ -821,7 +827,7 @@ impl Horizon {
                         lo: Src::Old { r: 0, hi: false },
                         hi: Src::Line(j32),
                     };
-                    emit.push(u, v, &[band], &inputs, &mut self.left);
+                    emit.push(u, v, &[band], &inputs, left);
                     u = v;
                     continue;
                 }
@@ -875,7 +881,7 @@ impl Horizon {
             visible_in(
                 (u, v, pu, pv, v_is_vertex),
                 group,
-                (tol, pe, &ends),
+                (tol, pe, ends),
                 (&mut pieces, hidden_pieces.as_mut()),
                 hidden,
                 grown,
@@ -948,15 +954,12 @@ impl Horizon {
                 if !placed {
                     bands.push(OutBand { lo: lo.0, hi: hi.0 });
                 }
-                emit.push(s, t, bands, &inputs, &mut self.left);
+                emit.push(s, t, bands, &inputs, left);
                 s = t;
             }
             u = v;
         }
-        emit.flush(&mut self.left);
-        sc.emit = emit;
-        self.scratch = sc;
-        self.ends = ends;
+        emit.flush(left);
     }
 
     /// Merges a vertical run at page X `points[0].x`, its points front to back.
@@ -1372,6 +1375,17 @@ impl<'a> Anchor<'a> {
             return Some(Anchor {
                 id: fresh_ids(line.len()),
                 pts: std::borrow::Cow::Borrowed(line),
+            });
+        }
+        // A finite line that runs right to left (a strip piece, say): what the general
+        // loop below would make of it is the line reversed.
+        if line.len() >= 2
+            && line.windows(2).all(|w| w[1].x < w[0].x && w[1].is_finite())
+            && line[0].is_finite()
+        {
+            return Some(Anchor {
+                id: fresh_ids(line.len()),
+                pts: std::borrow::Cow::Owned(line.iter().rev().copied().collect()),
             });
         }
         let mut pts: Vec<DVec2> = Vec::with_capacity(line.len());
