@@ -432,31 +432,28 @@ fn refined(g: &[f64], r: usize) -> Positions {
 /// page second difference of the samples along that axis (sag ≈ |Δ²|/8); the occluder
 /// count it sets is capped by [`MAX_OCCLUDER_REFINE`] anyway, so a pole cannot blow it up.
 fn sag(page: &[DVec2], nx: usize, nz: usize, along_x: bool) -> f64 {
-    let mut sags: Vec<f64> = Vec::new();
+    // The largest, folded as the values come: no array of a million sags to take it from.
+    let mut most = 0.0;
     let at = |i: usize, j: usize| page[j * nx + i];
+    let mut take = |d: DVec2| {
+        if d.is_finite() {
+            most = f64::max(most, d.length() / 8.0);
+        }
+    };
     if along_x {
         for j in 0..nz {
             for i in 1..nx.saturating_sub(1) {
-                let d = at(i - 1, j) - 2.0 * at(i, j) + at(i + 1, j);
-                if d.is_finite() {
-                    sags.push(d.length() / 8.0);
-                }
+                take(at(i - 1, j) - 2.0 * at(i, j) + at(i + 1, j));
             }
         }
     } else {
         for j in 1..nz.saturating_sub(1) {
             for i in 0..nx {
-                let d = at(i, j - 1) - 2.0 * at(i, j) + at(i, j + 1);
-                if d.is_finite() {
-                    sags.push(d.length() / 8.0);
-                }
+                take(at(i, j - 1) - 2.0 * at(i, j) + at(i, j + 1));
             }
         }
     }
-    if sags.is_empty() {
-        return 0.0;
-    }
-    sags.iter().copied().fold(0.0, f64::max)
+    most
 }
 
 /// How many occluder intervals a grid interval needs so that a sag of `sag` mm falls
