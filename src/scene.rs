@@ -571,16 +571,18 @@ fn build(
     let scale_before = projection.scale;
     let px = refined(&grid.xs, rx);
     let pz = refined(&grid.zs, rz);
-    let lattice = if rx == 1 && rz == 1 {
-        grid.clone()
+    // Without occluder lines the lattice is the grid itself: borrowed, not copied.
+    let refined_lattice = if rx == 1 && rz == 1 {
+        None
     } else {
         evaluations += px.len() * pz.len();
-        grid::sample_at(
+        Some(grid::sample_at(
             expr,
             px.iter().map(|p| p.0).collect(),
             pz.iter().map(|p| p.0).collect(),
-        )
+        ))
     };
+    let lattice = refined_lattice.as_ref().unwrap_or(&grid);
     let lattice_page = if rx == 1 && rz == 1 {
         page
     } else {
@@ -598,7 +600,7 @@ fn build(
         scene,
         proj: &projection,
         clip,
-        lattice: &lattice,
+        lattice,
         px: &px,
         pz: &pz,
         page: lattice_page,
