@@ -233,8 +233,10 @@ pub fn plan(paths: &[Path], style: &Style, start: DVec2) -> Plan {
         // that goes there and back.
         dedupe(&mut of_pen, res);
         let mut strokes = join(of_pen);
-        for s in &mut strokes {
-            *s = simplify(s, res);
+        // Each stroke is simplified on its own: in parallel, the same whatever the threads.
+        {
+            use rayon::prelude::*;
+            strokes.par_iter_mut().for_each(|s| *s = simplify(s, res));
         }
         strokes.retain(|s| length(s) >= res);
         let ordered = order(strokes, at);
