@@ -268,7 +268,7 @@ pub fn check_range(what: &str, (lo, hi): (f64, f64)) -> Result<()> {
 }
 
 /// The most anchors one item has: a far line of a wireframe strip is joined to the line in
-/// front and to the strip's two edge pieces (see [`Lines3::wireframe`]).
+/// front and to the strip's two edge pieces (see the module doc).
 pub const MAX_ITEM_ANCHORS: usize = 3;
 
 /// One line handed to the horizon engine, as [`Items`] hands it out.
@@ -290,13 +290,23 @@ pub struct Item<'a> {
     pub at: f64,
 }
 
-/// What [`Items`] keeps of an item besides its points.
+/// What [`Items`] keeps of an item besides its points: 24 bytes, a million of them at 1000².
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Meta {
     /// Where its points end in [`Items::points`] (they start where the item before ends).
     end: usize,
+    /// Its anchors, the unused slots [`NO_ANCHOR`].
     anchors: [u32; MAX_ITEM_ANCHORS],
-    n_anchors: u8,
+    /// Its curve in [`Items::curves`].
+    curve: u32,
+}
+
+/// An unused anchor slot of [`Meta`].
+const NO_ANCHOR: u32 = u32::MAX;
+
+/// What the items of one curve share (the z-pieces of one z-line across all strips).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Curve {
     draw: bool,
     family: Family,
     line: usize,
@@ -304,11 +314,12 @@ struct Meta {
 }
 
 /// The lines handed to the horizon engine, in processing order: the points of all of them
-/// in one array, and per item a fixed record.
+/// in one array, per item a small fixed record, and per curve what its items share.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Items {
     points: Vec<DVec2>,
     meta: Vec<Meta>,
+    curves: Vec<Curve>,
 }
 
 impl Items {
@@ -334,13 +345,15 @@ impl Items {
     pub fn get(&self, i: usize) -> Item<'_> {
         let m = &self.meta[i];
         let start = if i == 0 { 0 } else { self.meta[i - 1].end };
+        let n = m.anchors.iter().take_while(|&&a| a != NO_ANCHOR).count();
+        let c = &self.curves[m.curve as usize];
         Item {
             points: &self.points[start..m.end],
-            anchors: &m.anchors[..m.n_anchors as usize],
-            draw: m.draw,
-            family: m.family,
-            line: m.line,
-            at: m.at,
+            anchors: &m.anchors[..n],
+            draw: c.draw,
+            family: c.family,
+            line: c.line,
+            at: c.at,
         }
     }
 
@@ -354,36 +367,45 @@ impl Items {
         &self.points
     }
 
-    /// Appends an item with the fields of [`Item`].
+    /// Adds a curve with the fields of [`Item`] its items share; returns its number for
+    /// [`Items::push`].
     ///
     /// # Panics
-    /// If it has more than [`MAX_ITEM_ANCHORS`] anchors or one does not fit in a `u32`.
-    pub fn push(
-        &mut self,
-        points: &[DVec2],
-        anchors: &[usize],
-        draw: bool,
-        family: Family,
-        line: usize,
-        at: f64,
-    ) {
+    /// Beyond `u32::MAX` curves.
+    pub fn add_curve(&mut self, draw: bool, family: Family, line: usize, at: f64) -> usize {
+        assert!(self.curves.len() < u32::MAX as usize, "too many curves");
+        self.curves.push(Curve {
+            draw,
+            family,
+            line,
+            at,
+        });
+        self.curves.len() - 1
+    }
+
+    /// Appends an item of curve `curve` (from [`Items::add_curve`]).
+    ///
+    /// # Panics
+    /// If it has more than [`MAX_ITEM_ANCHORS`] anchors, an anchor is `u32::MAX` or more,
+    /// or the curve does not exist.
+    pub fn push(&mut self, points: &[DVec2], anchors: &[usize], curve: usize) {
         assert!(
             anchors.len() <= MAX_ITEM_ANCHORS,
             "at most {MAX_ITEM_ANCHORS} anchors per item"
         );
-        let mut a = [0u32; MAX_ITEM_ANCHORS];
+        assert!(curve < self.curves.len(), "no curve {curve}");
+        let mut a = [NO_ANCHOR; MAX_ITEM_ANCHORS];
         for (slot, &x) in a.iter_mut().zip(anchors) {
-            *slot = u32::try_from(x).expect("anchor index fits in u32");
+            *slot = u32::try_from(x)
+                .ok()
+                .filter(|&x| x != NO_ANCHOR)
+                .expect("anchor index below u32::MAX");
         }
         self.points.extend_from_slice(points);
         self.meta.push(Meta {
             end: self.points.len(),
             anchors: a,
-            n_anchors: anchors.len() as u8,
-            draw,
-            family,
-            line,
-            at,
+            curve: curve as u32,
         });
     }
 }
@@ -801,24 +823,15 @@ impl Lines3<'_> {
         evals
     }
 
-    /// Appends line `k` of family `f` to `items`.
-    fn push_item(
-        &self,
-        items: &mut Items,
-        f: Family,
-        k: usize,
-        points: &[DVec2],
-        anchors: &[usize],
-    ) {
+    /// Adds line `k` of family `f` to `items` as a curve; returns its number.
+    fn curve(&self, items: &mut Items, f: Family, k: usize) -> usize {
         let (at, grid_index) = self.positions(f)[k];
-        items.push(
-            points,
-            anchors,
+        items.add_curve(
             self.scene.lines.draws(f) && grid_index.is_some(),
             f,
             grid_index.unwrap_or(usize::MAX),
             at,
-        );
+        )
     }
 
     /// Whole lines of one family, front to back, each anchored to the one before.
@@ -841,7 +854,8 @@ impl Lines3<'_> {
         for (&k, (pts, e)) in lines.iter().zip(traced) {
             evals += e;
             let before: Option<usize> = items.len().checked_sub(1);
-            self.push_item(&mut items, f, k, &pts, before.as_slice());
+            let c = self.curve(&mut items, f, k);
+            items.push(&pts, before.as_slice(), c);
         }
         (items, evals)
     }
@@ -882,6 +896,8 @@ impl Lines3<'_> {
         // Not reserved: the buffers of the strips are freed as they are copied, and a
         // growing array only touches the memory it fills.
         let mut items = Items::new();
+        // One curve per secondary line, shared by its pieces in every strip.
+        let sec_curves: Vec<usize> = sec.iter().map(|&b| self.curve(&mut items, s, b)).collect();
         let mut evals = 0;
         let mut strips = strips.into_iter();
         let mut prev: Option<usize> = None; // item index of the line before
@@ -895,14 +911,14 @@ impl Lines3<'_> {
                 let (strip, ends, e) = strips.next().expect("one strip per line after the first");
                 evals += e;
                 let mut start = 0;
-                for (&b, &end) in sec.iter().zip(&ends) {
+                for (&c, &end) in sec_curves.iter().zip(&ends) {
                     let piece = &strip[start..end];
                     start = end;
                     let before = items.len();
                     if before > first {
-                        self.push_item(&mut items, s, b, piece, &[before - 1, ip]);
+                        items.push(piece, &[before - 1, ip], c);
                     } else {
-                        self.push_item(&mut items, s, b, piece, &[ip]);
+                        items.push(piece, &[ip], c);
                     }
                 }
                 // The far line is joined to the near one, and beyond the near one's ends
@@ -912,7 +928,8 @@ impl Lines3<'_> {
             }
             evals += e;
             prev = Some(items.len());
-            self.push_item(&mut items, p, k, &pts, anchors);
+            let c = self.curve(&mut items, p, k);
+            items.push(&pts, anchors, c);
         }
         (items, evals)
     }
@@ -976,7 +993,7 @@ impl<'a> AnchorCache<'a> {
     fn new(items: &Items) -> AnchorCache<'a> {
         let mut last_use = vec![0u32; items.len()];
         for (i, m) in items.meta.iter().enumerate() {
-            for &a in &m.anchors[..m.n_anchors as usize] {
+            for &a in m.anchors.iter().take_while(|&&a| a != NO_ANCHOR) {
                 let u = &mut last_use[a as usize];
                 *u = (*u).max(i as u32);
             }
