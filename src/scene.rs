@@ -125,6 +125,11 @@ pub const MAX_HEIGHT: f64 = 1000.0;
 /// The most points a line may be sampled at with `--samples`.
 pub const MAX_LINE_POINTS: usize = 100_000;
 
+/// How many primary lines (each with the strip of pieces before it) a wireframe traces at
+/// a time, in parallel, before laying them out: enough to keep both threads busy, few
+/// enough that the traced buffers stay small next to the laid-out items.
+pub const TRACE_BATCH: usize = 32;
+
 /// The most occluder lines put between two grid lines in [`Occlusion::Surface`].
 pub const MAX_OCCLUDER_REFINE: usize = 8;
 
@@ -873,14 +878,15 @@ impl Lines3<'_> {
         };
         let prim = order(self.positions(p).len(), self.proj.lines_ascending(p));
         let sec = order(n_s, self.proj.lines_ascending(s));
-        // Every line and piece is traced in parallel, then laid out in processing order.
-        // The pieces of one strip go into one buffer (points, and where each piece ends):
-        // one allocation per strip rather than per piece.
-        let lines: Vec<(Vec<DVec2>, usize)> =
-            prim.par_iter().map(|&k| self.trace(p, k, t0, t1)).collect();
-        let strips: Vec<(Vec<DVec2>, Vec<usize>, usize)> = (1..prim.len())
-            .into_par_iter()
-            .map(|t| {
+        // Every line and piece is traced in parallel, then laid out in processing order,
+        // a batch of lines (each with the strip before it) at a time: freed buffers of one
+        // batch serve the next, so the copy laid out never coexists with all the traced
+        // buffers. The pieces of one strip go into one buffer (points, and where each piece
+        // ends): one allocation per strip rather than per piece.
+        type Traced = ((Vec<DVec2>, usize), Option<(Vec<DVec2>, Vec<usize>, usize)>);
+        let trace_line_and_strip = |t: usize| -> Traced {
+            let line = self.trace(p, prim[t], t0, t1);
+            let strip = (t > 0).then(|| {
                 let (kp, k) = (prim[t - 1], prim[t]);
                 let (mut pts, mut ends, mut evals) = (Vec::new(), Vec::with_capacity(sec.len()), 0);
                 let mut one = Vec::new();
@@ -891,45 +897,48 @@ impl Lines3<'_> {
                     ends.push(pts.len());
                 }
                 (pts, ends, evals)
-            })
-            .collect();
-        // Not reserved: the buffers of the strips are freed as they are copied, and a
-        // growing array only touches the memory it fills.
+            });
+            (line, strip)
+        };
+        // Not reserved: a growing array only touches the memory it fills.
         let mut items = Items::new();
         // One curve per secondary line, shared by its pieces in every strip.
         let sec_curves: Vec<usize> = sec.iter().map(|&b| self.curve(&mut items, s, b)).collect();
         let mut evals = 0;
-        let mut strips = strips.into_iter();
         let mut prev: Option<usize> = None; // item index of the line before
-        for (&k, (pts, e)) in prim.iter().zip(lines) {
-            let mut anchors: &[usize] = &[];
-            let edges;
-            if let Some(ip) = prev {
-                // Each piece is joined to the piece before it in the strip (the cells
-                // between them), and to the line in front where that piece does not reach.
-                let first = items.len();
-                let (strip, ends, e) = strips.next().expect("one strip per line after the first");
-                evals += e;
-                let mut start = 0;
-                for (&c, &end) in sec_curves.iter().zip(&ends) {
-                    let piece = &strip[start..end];
-                    start = end;
-                    let before = items.len();
-                    if before > first {
-                        items.push(piece, &[before - 1, ip], c);
-                    } else {
-                        items.push(piece, &[ip], c);
+        for batch in (0..prim.len()).collect::<Vec<_>>().chunks(TRACE_BATCH) {
+            let traced: Vec<Traced> = batch.par_iter().map(|&t| trace_line_and_strip(t)).collect();
+            for (&t, ((pts, e), strip)) in batch.iter().zip(traced) {
+                let mut anchors: &[usize] = &[];
+                let edges;
+                if let Some(ip) = prev {
+                    // Each piece is joined to the piece before it in the strip (the cells
+                    // between them), and to the line in front where that piece does not
+                    // reach.
+                    let first = items.len();
+                    let (strip, ends, e) = strip.expect("a strip before every line but the first");
+                    evals += e;
+                    let mut start = 0;
+                    for (&c, &end) in sec_curves.iter().zip(&ends) {
+                        let piece = &strip[start..end];
+                        start = end;
+                        let before = items.len();
+                        if before > first {
+                            items.push(piece, &[before - 1, ip], c);
+                        } else {
+                            items.push(piece, &[ip], c);
+                        }
                     }
+                    // The far line is joined to the near one, and beyond the near one's ends
+                    // to the strip's edge pieces.
+                    edges = [ip, first, items.len() - 1];
+                    anchors = &edges;
                 }
-                // The far line is joined to the near one, and beyond the near one's ends
-                // to the strip's edge pieces.
-                edges = [ip, first, items.len() - 1];
-                anchors = &edges;
+                evals += e;
+                prev = Some(items.len());
+                let c = self.curve(&mut items, p, prim[t]);
+                items.push(&pts, anchors, c);
             }
-            evals += e;
-            prev = Some(items.len());
-            let c = self.curve(&mut items, p, k);
-            items.push(&pts, anchors, c);
         }
         (items, evals)
     }
