@@ -568,18 +568,22 @@ fn build(
         (0..nx).map(move |i| (g.xs[i], kept(g.y(i, j)), g.zs[j]))
     });
     let projection = Projection::new(scaling, scene.view).fit(samples, scene.page, scene.margin);
-    let page: Vec<DVec2> = (0..nz)
-        .flat_map(|j| {
-            let g = &grid;
-            (0..nx).map(move |i| projection.to_page(g.xs[i], kept(g.y(i, j)), g.zs[j]))
-        })
-        .collect();
+    // Row by row in parallel; each point is computed alone, so the threads change nothing.
+    let mut page = vec![DVec2::ZERO; nx * nz];
+    {
+        use rayon::prelude::*;
+        page.par_chunks_mut(nx).enumerate().for_each(|(j, row)| {
+            for (i, p) in row.iter_mut().enumerate() {
+                *p = projection.to_page(grid.xs[i], kept(grid.y(i, j)), grid.zs[j]);
+            }
+        });
+    }
 
     let sag_tol = match scene.refine {
         Refine::Adaptive(t) => t,
         Refine::Uniform(_) => DEFAULT_SAMPLING_MM,
     };
-    let (sx, sz) = (sag(&page, nx, nz, true), sag(&page, nx, nz, false));
+    let (sx, sz) = rayon::join(|| sag(&page, nx, nz, true), || sag(&page, nx, nz, false));
     let (mut rx, mut rz) = match scene.occlusion {
         Occlusion::Lines => (1, 1),
         Occlusion::Surface => (factor(sx, sag_tol), factor(sz, sag_tol)),
