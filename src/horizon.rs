@@ -674,6 +674,17 @@ impl Horizon {
         for (kn, an) in ks.iter_mut().zip(anchors) {
             *kn = an.0.partition_point(|p| p.x <= a).saturating_sub(1);
         }
+        // The anchors with a segment, in order, with the page X they span: looked at in
+        // every step of the sweep.
+        let mut spans = [(0usize, 0.0f64, 0.0f64); MAX_ANCHORS];
+        let mut n_spans = 0;
+        for (n, an) in anchors.iter().enumerate() {
+            if an.0.len() >= 2 {
+                spans[n_spans] = (n, an.0[0].x, an.0[an.0.len() - 1].x);
+                n_spans += 1;
+            }
+        }
+        let spans = &spans[..n_spans];
         let mut group_end = f64::NEG_INFINITY; // end of the slab (or gap) being read
         let mut in_gap = true;
         let mut epoch = 0u64;
@@ -738,12 +749,9 @@ impl Horizon {
             // The first anchor defined over [u, v] joins the strip.
             let mut active: Option<usize> = None;
             if line_here {
-                for (n, an) in anchors.iter().enumerate() {
-                    let an = an.0;
-                    if an.len() < 2 {
-                        continue;
-                    }
-                    if an[0].x <= u && u < an[an.len() - 1].x {
+                for &(n, first, last) in spans {
+                    let an = anchors[n].0;
+                    if first <= u && u < last {
                         let kn = &mut ks[n];
                         while an[*kn + 1].x <= u {
                             *kn += 1;
@@ -752,8 +760,8 @@ impl Horizon {
                         if active.is_none() && an[*kn].y.is_finite() && an[*kn + 1].y.is_finite() {
                             active = Some(n);
                         }
-                    } else if an[0].x > u {
-                        v = v.min(an[0].x);
+                    } else if first > u {
+                        v = v.min(first);
                     }
                 }
             }

@@ -347,6 +347,7 @@ impl Items {
     ///
     /// # Panics
     /// If `i` is not below [`Items::len`].
+    #[inline]
     pub fn get(&self, i: usize) -> Item<'_> {
         let m = &self.meta[i];
         let start = if i == 0 { 0 } else { self.meta[i - 1].end };
