@@ -613,20 +613,23 @@ impl Horizon {
 
     /// Moves the cursor so that `left` holds exactly the records that end at or before `x`.
     fn seek(&mut self, x: f64) {
-        while let Some(r) = self.left.last() {
-            if r.x1 > x {
-                self.right.push(self.left.pop().expect("checked"));
-            } else {
-                break;
-            }
-        }
-        while let Some(r) = self.right.last() {
-            if r.x1 <= x {
-                self.left.push(self.right.pop().expect("checked"));
-            } else {
-                break;
-            }
-        }
+        // As popping the records one by one while they qualify, but moved in one block:
+        // a line across the whole page moves every record.
+        // (A NaN end moves neither way, as with the comparisons one at a time.)
+        let goes_right = |r: &Rec| r.x1 > x;
+        let goes_left = |r: &Rec| r.x1 <= x;
+        let keep = self
+            .left
+            .iter()
+            .rposition(|r| !goes_right(r))
+            .map_or(0, |i| i + 1);
+        self.right.extend(self.left.drain(keep..).rev());
+        let keep = self
+            .right
+            .iter()
+            .rposition(|r| !goes_left(r))
+            .map_or(0, |i| i + 1);
+        self.left.extend(self.right.drain(keep..).rev());
     }
 
     /// Merges a run whose X strictly increases.
