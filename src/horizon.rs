@@ -1488,10 +1488,9 @@ fn seg_lin(pts: &[DVec2], j: usize, base: u64) -> Lin {
 struct Emitter {
     x0: f64,
     x1: f64,
-    /// Per band: its lower and upper bound.
-    bands: Vec<(Lin, Lin)>,
-    /// Per band: lower and upper value at x0.
-    first: Vec<(f64, f64)>,
+    /// Per band: its lower and upper bound, and their values at x0 (one array, so a new
+    /// slab costs one push per band).
+    bands: Vec<(Lin, Lin, f64, f64)>,
     /// The epoch of the inputs `bands` were last resolved from.
     epoch: u64,
     open: bool,
@@ -1531,17 +1530,15 @@ impl Emitter {
         self.x0 = s;
         self.x1 = t;
         self.bands.clear();
-        self.first.clear();
         for b in bands {
             let (lo, hi) = (inp.lin(b.lo), inp.lin(b.hi));
-            self.first.push((lo.at(s), hi.at(s)));
-            self.bands.push((lo, hi));
+            self.bands.push((lo, hi, lo.at(s), hi.at(s)));
         }
     }
 
     fn flush(&mut self, left: &mut Vec<Rec>) {
         if self.open {
-            for (&(lo, hi), &(lo0, hi0)) in self.bands.iter().zip(&self.first) {
+            for &(lo, hi, lo0, hi0) in &self.bands {
                 let (lo1, hi1) = (lo.at(self.x1), hi.at(self.x1));
                 left.push(Rec {
                     x0: self.x0,
