@@ -1284,14 +1284,18 @@ fn union_intervals(iv: &mut Vec<(f64, f64)>) {
         return;
     }
     iv.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let mut out: Vec<(f64, f64)> = Vec::with_capacity(iv.len());
-    for &(a, b) in iv.iter() {
-        match out.last_mut() {
-            Some(last) if a <= last.1 => last.1 = last.1.max(b),
-            _ => out.push((a, b)),
+    // Merged in place: `w` is the last interval kept (the buffers are reused per merge).
+    let mut w = 0;
+    for r in 1..iv.len() {
+        let (a, b) = iv[r];
+        if a <= iv[w].1 {
+            iv[w].1 = iv[w].1.max(b);
+        } else {
+            w += 1;
+            iv[w] = (a, b);
         }
     }
-    *iv = out;
+    iv.truncate(w + 1);
 }
 
 /// The parts of the 1-D segment from `s0` to `s1` (either direction) outside the sorted,
