@@ -522,17 +522,31 @@ impl Horizon {
         line: &[DVec2],
         anchors: &[&Anchor],
         out: &mut PieceBuf,
+        hidden: Option<&mut PieceBuf>,
+    ) {
+        self.process_with(line, anchors.iter().copied(), out, hidden);
+    }
+
+    /// [`Horizon::process_into`] with the anchors from an iterator, so that a caller that
+    /// keeps its anchors elsewhere need not collect them into a slice for every line.
+    ///
+    /// # Panics
+    /// If there are more than [`MAX_ANCHORS`] anchors.
+    pub fn process_with<'b, 'c: 'b>(
+        &mut self,
+        line: &[DVec2],
+        anchors: impl IntoIterator<Item = &'b Anchor<'c>>,
+        out: &mut PieceBuf,
         mut hidden: Option<&mut PieceBuf>,
     ) {
         let mut list = [(&[][..], 0u64); MAX_ANCHORS];
-        assert!(
-            anchors.len() <= MAX_ANCHORS,
-            "at most {MAX_ANCHORS} anchors"
-        );
-        for (slot, a) in list.iter_mut().zip(anchors) {
-            *slot = (&a.pts[..], a.id);
+        let mut count = 0;
+        for a in anchors {
+            assert!(count < MAX_ANCHORS, "at most {MAX_ANCHORS} anchors");
+            list[count] = (&a.pts[..], a.id);
+            count += 1;
         }
-        let anchors = &list[..anchors.len()];
+        let anchors = &list[..count];
         let mut pts = std::mem::take(&mut self.scratch.line);
         let mut rev = std::mem::take(&mut self.scratch.rev);
         let first_of_call = out.starts.len();
@@ -599,20 +613,23 @@ impl Horizon {
 
     /// Moves the cursor so that `left` holds exactly the records that end at or before `x`.
     fn seek(&mut self, x: f64) {
-        while let Some(r) = self.left.last() {
-            if r.x1 > x {
-                self.right.push(self.left.pop().expect("checked"));
-            } else {
-                break;
-            }
-        }
-        while let Some(r) = self.right.last() {
-            if r.x1 <= x {
-                self.left.push(self.right.pop().expect("checked"));
-            } else {
-                break;
-            }
-        }
+        // As popping the records one by one while they qualify, but moved in one block:
+        // a line across the whole page moves every record.
+        // (A NaN end moves neither way, as with the comparisons one at a time.)
+        let goes_right = |r: &Rec| r.x1 > x;
+        let goes_left = |r: &Rec| r.x1 <= x;
+        let keep = self
+            .left
+            .iter()
+            .rposition(|r| !goes_right(r))
+            .map_or(0, |i| i + 1);
+        self.right.extend(self.left.drain(keep..).rev());
+        let keep = self
+            .right
+            .iter()
+            .rposition(|r| !goes_left(r))
+            .map_or(0, |i| i + 1);
+        self.left.extend(self.right.drain(keep..).rev());
     }
 
     /// Merges a run whose X strictly increases.
@@ -630,22 +647,47 @@ impl Horizon {
         let tol = self.tolerance;
         let mut pieces = Pieces::new(out);
         let mut hidden_pieces = hidden_out.map(Pieces::new);
-        let mut emit = std::mem::take(&mut self.scratch.emit);
+        // Borrowed field by field, so the scratch buffers need not be moved out and back.
+        let Horizon {
+            left,
+            right,
+            scratch: sc,
+            ends,
+            ..
+        } = self;
+        let Scratch {
+            group,
+            splits,
+            bands,
+            hidden,
+            grown,
+            emit,
+            ..
+        } = sc;
         emit.open = false;
-        let mut sc = std::mem::take(&mut self.scratch);
 
         // The sweep starts at the start of the slab that holds `a`, so that a slab split
         // at `a` can be merged back if nothing changed there.
-        let mut u = match self.right.last() {
+        let mut u = match right.last() {
             Some(r) if r.x0 < a => r.x0,
             _ => a,
         };
         let mut j = 0usize; // current segment of the line: line[j]..line[j+1]
-        let mut ends = std::mem::take(&mut self.ends);
         let mut ks = [0usize; MAX_ANCHORS];
         for (kn, an) in ks.iter_mut().zip(anchors) {
             *kn = an.0.partition_point(|p| p.x <= a).saturating_sub(1);
         }
+        // The anchors with a segment, in order, with the page X they span: looked at in
+        // every step of the sweep.
+        let mut spans = [(0usize, 0.0f64, 0.0f64); MAX_ANCHORS];
+        let mut n_spans = 0;
+        for (n, an) in anchors.iter().enumerate() {
+            if an.0.len() >= 2 {
+                spans[n_spans] = (n, an.0[0].x, an.0[an.0.len() - 1].x);
+                n_spans += 1;
+            }
+        }
+        let spans = &spans[..n_spans];
         let mut group_end = f64::NEG_INFINITY; // end of the slab (or gap) being read
         let mut in_gap = true;
         let mut epoch = 0u64;
@@ -656,24 +698,24 @@ impl Horizon {
             }
             if u >= group_end {
                 // Zero-width slabs at u belong before whatever starts at u.
-                if matches!(self.right.last(), Some(r) if r.x0 == r.x1 && r.x0 <= u) {
-                    emit.flush(&mut self.left);
-                    while let Some(r) = self.right.last() {
+                if matches!(right.last(), Some(r) if r.x0 == r.x1 && r.x0 <= u) {
+                    emit.flush(left);
+                    while let Some(r) = right.last() {
                         if r.x0 == r.x1 && r.x0 <= u {
-                            self.left.push(*r);
-                            self.right.pop();
+                            left.push(*r);
+                            right.pop();
                         } else {
                             break;
                         }
                     }
                 }
-                sc.group.clear();
-                match self.right.last() {
+                group.clear();
+                match right.last() {
                     Some(&first) if first.x0 <= u => {
-                        while let Some(r) = self.right.last() {
+                        while let Some(r) = right.last() {
                             if r.same_slab(&first) {
-                                sc.group.push(*r);
-                                self.right.pop();
+                                group.push(*r);
+                                right.pop();
                             } else {
                                 break;
                             }
@@ -710,12 +752,9 @@ impl Horizon {
             // The first anchor defined over [u, v] joins the strip.
             let mut active: Option<usize> = None;
             if line_here {
-                for (n, an) in anchors.iter().enumerate() {
-                    let an = an.0;
-                    if an.len() < 2 {
-                        continue;
-                    }
-                    if an[0].x <= u && u < an[an.len() - 1].x {
+                for &(n, first, last) in spans {
+                    let an = anchors[n].0;
+                    if first <= u && u < last {
                         let kn = &mut ks[n];
                         while an[*kn + 1].x <= u {
                             *kn += 1;
@@ -724,8 +763,8 @@ impl Horizon {
                         if active.is_none() && an[*kn].y.is_finite() && an[*kn + 1].y.is_finite() {
                             active = Some(n);
                         }
-                    } else if an[0].x > u {
-                        v = v.min(an[0].x);
+                    } else if first > u {
+                        v = v.min(first);
                     }
                 }
             }
@@ -736,14 +775,6 @@ impl Horizon {
             };
             debug_assert!(v > u, "sweep must advance: {u} -> {v}");
 
-            let Scratch {
-                group,
-                splits,
-                bands,
-                hidden,
-                grown,
-                ..
-            } = &mut sc;
             let inputs = Inputs {
                 line,
                 line_id,
@@ -755,7 +786,7 @@ impl Horizon {
             if !line_here {
                 bands.clear();
                 bands.extend((0..group.len() as u32).map(old_band));
-                emit.push(u, v, bands, &inputs, &mut self.left);
+                emit.push(u, v, bands, &inputs, left);
                 u = v;
                 continue;
             }
@@ -773,7 +804,7 @@ impl Horizon {
                 // changes nothing, beyond it it is a band of its own (the general path).
                 let q_in = anchor_here && within(seg_at(anchor, k, u), seg_at(anchor, k, v));
                 if (q_in || !anchor_here) && within(pu, pv) {
-                    emit.push(u, v, &[old_band(0)], &inputs, &mut self.left);
+                    emit.push(u, v, &[old_band(0)], &inputs, left);
                     u = v;
                     continue;
                 }
@@ -797,7 +828,7 @@ impl Horizon {
                         lo: Src::Line(j32),
                         hi: Src::Old { r: 0, hi: true },
                     };
-                    emit.push(u, v, &[band], &inputs, &mut self.left);
+                    emit.push(u, v, &[band], &inputs, left);
                     u = v;
                     continue;
                 }
@@ -807,7 +838,7 @@ impl Horizon {
                         lo: Src::Old { r: 0, hi: false },
                         hi: Src::Line(j32),
                     };
-                    emit.push(u, v, &[band], &inputs, &mut self.left);
+                    emit.push(u, v, &[band], &inputs, left);
                     u = v;
                     continue;
                 }
@@ -861,7 +892,7 @@ impl Horizon {
             visible_in(
                 (u, v, pu, pv, v_is_vertex),
                 group,
-                (tol, pe, &ends),
+                (tol, pe, ends),
                 (&mut pieces, hidden_pieces.as_mut()),
                 hidden,
                 grown,
@@ -934,15 +965,12 @@ impl Horizon {
                 if !placed {
                     bands.push(OutBand { lo: lo.0, hi: hi.0 });
                 }
-                emit.push(s, t, bands, &inputs, &mut self.left);
+                emit.push(s, t, bands, &inputs, left);
                 s = t;
             }
             u = v;
         }
-        emit.flush(&mut self.left);
-        sc.emit = emit;
-        self.scratch = sc;
-        self.ends = ends;
+        emit.flush(left);
     }
 
     /// Merges a vertical run at page X `points[0].x`, its points front to back.
@@ -1256,14 +1284,18 @@ fn union_intervals(iv: &mut Vec<(f64, f64)>) {
         return;
     }
     iv.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let mut out: Vec<(f64, f64)> = Vec::with_capacity(iv.len());
-    for &(a, b) in iv.iter() {
-        match out.last_mut() {
-            Some(last) if a <= last.1 => last.1 = last.1.max(b),
-            _ => out.push((a, b)),
+    // Merged in place: `w` is the last interval kept (the buffers are reused per merge).
+    let mut w = 0;
+    for r in 1..iv.len() {
+        let (a, b) = iv[r];
+        if a <= iv[w].1 {
+            iv[w].1 = iv[w].1.max(b);
+        } else {
+            w += 1;
+            iv[w] = (a, b);
         }
     }
-    *iv = out;
+    iv.truncate(w + 1);
 }
 
 /// The parts of the 1-D segment from `s0` to `s1` (either direction) outside the sorted,
@@ -1360,6 +1392,17 @@ impl<'a> Anchor<'a> {
                 pts: std::borrow::Cow::Borrowed(line),
             });
         }
+        // A finite line that runs right to left (a strip piece, say): what the general
+        // loop below would make of it is the line reversed.
+        if line.len() >= 2
+            && line.windows(2).all(|w| w[1].x < w[0].x && w[1].is_finite())
+            && line[0].is_finite()
+        {
+            return Some(Anchor {
+                id: fresh_ids(line.len()),
+                pts: std::borrow::Cow::Owned(line.iter().rev().copied().collect()),
+            });
+        }
         // The runs of finite points (repeats dropped); a run of one point is a lone point
         // with no segment on either side, so it joins nothing and is left out.
         let mut runs: Vec<Vec<DVec2>> = vec![Vec::new()];
@@ -1453,10 +1496,9 @@ fn seg_lin(pts: &[DVec2], j: usize, base: u64) -> Lin {
 struct Emitter {
     x0: f64,
     x1: f64,
-    /// Per band: its lower and upper bound.
-    bands: Vec<(Lin, Lin)>,
-    /// Per band: lower and upper value at x0.
-    first: Vec<(f64, f64)>,
+    /// Per band: its lower and upper bound, and their values at x0 (one array, so a new
+    /// slab costs one push per band).
+    bands: Vec<(Lin, Lin, f64, f64)>,
     /// The epoch of the inputs `bands` were last resolved from.
     epoch: u64,
     open: bool,
@@ -1496,17 +1538,15 @@ impl Emitter {
         self.x0 = s;
         self.x1 = t;
         self.bands.clear();
-        self.first.clear();
         for b in bands {
             let (lo, hi) = (inp.lin(b.lo), inp.lin(b.hi));
-            self.first.push((lo.at(s), hi.at(s)));
-            self.bands.push((lo, hi));
+            self.bands.push((lo, hi, lo.at(s), hi.at(s)));
         }
     }
 
     fn flush(&mut self, left: &mut Vec<Rec>) {
         if self.open {
-            for (&(lo, hi), &(lo0, hi0)) in self.bands.iter().zip(&self.first) {
+            for &(lo, hi, lo0, hi0) in &self.bands {
                 let (lo1, hi1) = (lo.at(self.x1), hi.at(self.x1));
                 left.push(Rec {
                     x0: self.x0,

@@ -1,8 +1,12 @@
 //! The scene: all settings of one plot, and the pipeline that turns them into a drawing.
 //!
 //! [`prepare`] samples the expression, fits the projection to the page and lists the lines
-//! as [`Item`]s in the order the horizon engine must see them; [`remove_hidden`] runs the
+//! as [`Items`] in the order the horizon engine must see them; [`remove_hidden`] runs the
 //! engine over them and collects the visible runs; [`plot`] does both.
+//!
+//! The items are held flat (one array of points for all of them, and a small fixed record
+//! per item): a wireframe has one item per strip piece, a million at 1000², and one heap
+//! block or two each would cost more than tracing them.
 //!
 //! # Order of a wireframe (`Lines::Both`)
 //! Following the lecture (slides 13–14), the *primary* family is the one closer to
@@ -123,6 +127,11 @@ pub const MAX_HEIGHT: f64 = 1000.0;
 
 /// The most points a line may be sampled at with `--samples`.
 pub const MAX_LINE_POINTS: usize = 100_000;
+
+/// How many primary lines (each with the strip of pieces before it) a wireframe traces at
+/// a time, in parallel, before laying them out: enough to keep both threads busy, few
+/// enough that the traced buffers stay small next to the laid-out items.
+pub const TRACE_BATCH: usize = 32;
 
 /// The most occluder intervals put in a grid interval in [`Occlusion::Surface`] (see
 /// [`factor`]): `tanh(5*x)` at grid 15 needs 9, `tanh(50*x)` at grid 40 13 at 0.05 mm.
@@ -271,14 +280,18 @@ pub fn check_range(what: &str, (lo, hi): (f64, f64)) -> Result<()> {
     Ok(())
 }
 
-/// One line handed to the horizon engine.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Item {
+/// The most anchors one item has: a far line of a wireframe strip is joined to the line in
+/// front and to the strip's two edge pieces (see the module doc).
+pub const MAX_ITEM_ANCHORS: usize = 3;
+
+/// One line handed to the horizon engine, as [`Items`] hands it out.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Item<'a> {
     /// Page points in processing order; NaN points are breaks.
-    pub points: Vec<DVec2>,
+    pub points: &'a [DVec2],
     /// The earlier items this one is joined to by surface: at each page X the strip
     /// reaches from this line to the first of them that is defined there.
-    pub anchors: Vec<usize>,
+    pub anchors: &'a [u32],
     /// Whether its visible pieces are drawn (otherwise it only hides).
     pub draw: bool,
     /// The family of the curve it belongs to.
@@ -288,6 +301,149 @@ pub struct Item {
     pub line: usize,
     /// The curve's constant coordinate: z for x-lines, x for z-lines.
     pub at: f64,
+}
+
+/// What [`Items`] keeps of an item besides its points: 24 bytes, a million of them at 1000².
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Meta {
+    /// Where its points end in [`Items::points`] (they start where the item before ends).
+    end: usize,
+    /// Its anchors, the unused slots [`NO_ANCHOR`].
+    anchors: [u32; MAX_ITEM_ANCHORS],
+    /// Its curve in [`Items::curves`].
+    curve: u32,
+}
+
+/// An unused anchor slot of [`Meta`].
+const NO_ANCHOR: u32 = u32::MAX;
+
+/// What the items of one curve share (the z-pieces of one z-line across all strips).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Curve {
+    draw: bool,
+    family: Family,
+    line: usize,
+    at: f64,
+}
+
+/// The lines handed to the horizon engine, in processing order: the points of all of them
+/// in one array, per item a small fixed record, and per curve what its items share.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Items {
+    points: Vec<DVec2>,
+    meta: Vec<Meta>,
+    curves: Vec<Curve>,
+}
+
+impl Items {
+    /// No items.
+    pub fn new() -> Items {
+        Items::default()
+    }
+
+    /// How many items there are.
+    pub fn len(&self) -> usize {
+        self.meta.len()
+    }
+
+    /// Whether there are none.
+    pub fn is_empty(&self) -> bool {
+        self.meta.is_empty()
+    }
+
+    /// Item `i`.
+    ///
+    /// # Panics
+    /// If `i` is not below [`Items::len`].
+    #[inline]
+    pub fn get(&self, i: usize) -> Item<'_> {
+        let m = &self.meta[i];
+        let start = if i == 0 { 0 } else { self.meta[i - 1].end };
+        let n = m.anchors.iter().take_while(|&&a| a != NO_ANCHOR).count();
+        let c = &self.curves[m.curve as usize];
+        Item {
+            points: &self.points[start..m.end],
+            anchors: &m.anchors[..n],
+            draw: c.draw,
+            family: c.family,
+            line: c.line,
+            at: c.at,
+        }
+    }
+
+    /// The items in order.
+    pub fn iter(&self) -> impl ExactSizeIterator<Item = Item<'_>> + '_ {
+        (0..self.len()).map(|i| self.get(i))
+    }
+
+    /// The points of all items, one after the other.
+    pub fn points(&self) -> &[DVec2] {
+        &self.points
+    }
+
+    /// Adds a curve with the fields of [`Item`] its items share; returns its number for
+    /// [`Items::push`].
+    ///
+    /// # Panics
+    /// Beyond `u32::MAX` curves.
+    pub fn add_curve(&mut self, draw: bool, family: Family, line: usize, at: f64) -> usize {
+        assert!(self.curves.len() < u32::MAX as usize, "too many curves");
+        self.curves.push(Curve {
+            draw,
+            family,
+            line,
+            at,
+        });
+        self.curves.len() - 1
+    }
+
+    /// Appends an item of curve `curve` (from [`Items::add_curve`]).
+    ///
+    /// # Panics
+    /// If it has more than [`MAX_ITEM_ANCHORS`] anchors, an anchor is `u32::MAX` or more,
+    /// or the curve does not exist.
+    pub fn push(&mut self, points: &[DVec2], anchors: &[usize], curve: usize) {
+        assert!(
+            anchors.len() <= MAX_ITEM_ANCHORS,
+            "at most {MAX_ITEM_ANCHORS} anchors per item"
+        );
+        assert!(curve < self.curves.len(), "no curve {curve}");
+        let mut a = [NO_ANCHOR; MAX_ITEM_ANCHORS];
+        for (slot, &x) in a.iter_mut().zip(anchors) {
+            *slot = u32::try_from(x)
+                .ok()
+                .filter(|&x| x != NO_ANCHOR)
+                .expect("anchor index below u32::MAX");
+        }
+        self.points.extend_from_slice(points);
+        self.meta.push(Meta {
+            end: self.points.len(),
+            anchors: a,
+            curve: curve as u32,
+        });
+    }
+
+    /// Gives the items named in `replaced` (item, points; in increasing item order) new
+    /// points, the rest unchanged; one copy of the point array if anything is replaced.
+    pub(crate) fn replace_points(&mut self, mut replaced: Vec<(usize, Vec<DVec2>)>) {
+        if replaced.is_empty() {
+            return;
+        }
+        replaced.sort_by_key(|r| r.0);
+        let extra: usize = replaced.iter().map(|r| r.1.len()).sum();
+        let mut points = Vec::with_capacity(self.points.len() + extra);
+        let mut next = replaced.into_iter().peekable();
+        let mut start = 0;
+        for (i, m) in self.meta.iter_mut().enumerate() {
+            match next.next_if(|r| r.0 == i) {
+                Some((_, pts)) => points.extend_from_slice(&pts),
+                None => points.extend_from_slice(&self.points[start..m.end]),
+            }
+            start = m.end;
+            m.end = points.len();
+        }
+        self.points = points;
+    }
 }
 
 /// A scene ready for hidden-line removal.
@@ -310,7 +466,7 @@ pub struct Prepared {
     /// is larger.
     pub error_estimate: f64,
     /// The lines, in processing order.
-    pub items: Vec<Item>,
+    pub items: Items,
 }
 
 /// Positions along one axis: the coordinate, and the grid index if it is a grid line.
@@ -506,18 +662,22 @@ fn build(
         (0..nx).map(move |i| (g.xs[i], kept(g.y(i, j)), g.zs[j]))
     });
     let projection = Projection::new(scaling, scene.view).fit(samples, scene.page, scene.margin);
-    let page: Vec<DVec2> = (0..nz)
-        .flat_map(|j| {
-            let g = &grid;
-            (0..nx).map(move |i| projection.to_page(g.xs[i], kept(g.y(i, j)), g.zs[j]))
-        })
-        .collect();
+    // Row by row in parallel; each point is computed alone, so the threads change nothing.
+    let mut page = vec![DVec2::ZERO; nx * nz];
+    {
+        use rayon::prelude::*;
+        page.par_chunks_mut(nx).enumerate().for_each(|(j, row)| {
+            for (i, p) in row.iter_mut().enumerate() {
+                *p = projection.to_page(grid.xs[i], kept(grid.y(i, j)), grid.zs[j]);
+            }
+        });
+    }
 
     let sag_tol = match scene.refine {
         Refine::Adaptive(t) => t,
         Refine::Uniform(_) => DEFAULT_SAMPLING_MM,
     };
-    let (sx, sz) = (sag(&page, nx, nz, true), sag(&page, nx, nz, false));
+    let (sx, sz) = rayon::join(|| sag(&page, nx, nz, true), || sag(&page, nx, nz, false));
     let (mut rx, mut rz) = match scene.occlusion {
         Occlusion::Lines => (1, 1),
         Occlusion::Surface => (factor(sx, sag_tol), factor(sz, sag_tol)),
@@ -536,16 +696,18 @@ fn build(
     let scale_before = projection.scale;
     let px = refined(&grid.xs, rx);
     let pz = refined(&grid.zs, rz);
-    let lattice = if rx == 1 && rz == 1 {
-        grid.clone()
+    // Without occluder lines the lattice is the grid itself: borrowed, not copied.
+    let refined_lattice = if rx == 1 && rz == 1 {
+        None
     } else {
         evaluations += px.len() * pz.len();
-        grid::sample_at(
+        Some(grid::sample_at(
             expr,
             px.iter().map(|p| p.0).collect(),
             pz.iter().map(|p| p.0).collect(),
-        )
+        ))
     };
+    let lattice = refined_lattice.as_ref().unwrap_or(&grid);
     let lattice_page = if rx == 1 && rz == 1 {
         page
     } else {
@@ -563,7 +725,7 @@ fn build(
         scene,
         proj: &projection,
         clip,
-        lattice: &lattice,
+        lattice,
         px: &px,
         pz: &pz,
         page: lattice_page,
@@ -597,13 +759,9 @@ fn build(
 /// Scales and moves every item point, and the projection with them, so that the drawing
 /// fills the page less its margins and is centred: refinement can find points beyond the
 /// grid samples that the first fit saw. The map is a similarity, so relative errors keep.
-fn refit(items: &mut [Item], proj: Projection, page: Page, margin: f64) -> Projection {
+fn refit(items: &mut Items, proj: Projection, page: Page, margin: f64) -> Projection {
     let (mut lo, mut hi) = (DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY));
-    for p in items
-        .iter()
-        .flat_map(|i| i.points.iter())
-        .filter(|p| p.is_finite())
-    {
+    for p in items.points.iter().filter(|p| p.is_finite()) {
         lo = DVec2::new(lo.x.min(p.x), lo.y.min(p.y));
         hi = DVec2::new(hi.x.max(p.x), hi.y.max(p.y));
     }
@@ -633,11 +791,9 @@ fn refit(items: &mut [Item], proj: Projection, page: Page, margin: f64) -> Proje
         let q = new_lo + (p - lo) * k;
         DVec2::new(q.x.clamp(0.0, page.width), q.y.clamp(0.0, page.height))
     };
-    for item in items.iter_mut() {
-        for p in item.points.iter_mut() {
-            if p.is_finite() {
-                *p = map(*p);
-            }
+    for p in items.points.iter_mut() {
+        if p.is_finite() {
+            *p = map(*p);
         }
     }
     let o = map(DVec2::new(proj.ox, proj.oy));
@@ -671,27 +827,87 @@ struct Lines3<'a> {
 /// A line or piece to trace: family, line, first and last lattice point along it.
 type Job = (Family, usize, usize, usize);
 
-/// One traced job: its points, the evaluations it made, the largest sampling error it
-/// found (page mm) and the range of the kept values it found beyond the y extent.
+/// What tracing one job found besides its points: the evaluations it made, the largest
+/// sampling error (page mm) and the range of the kept values beyond the y extent.
+#[derive(Clone, Copy)]
 struct Traced {
-    points: Vec<DVec2>,
     evals: usize,
     dev: f64,
     beyond: Option<(f64, f64)>,
 }
 
-/// Evaluations of f an interval that every line and piece may spend refining before the
-/// scene's budget is shared out (see `Lines3::trace_all`): depth 0 and 1 of an interval
-/// cost 2 + 6.
+/// Evaluations of f an interval that every line and piece may spend refining at least in
+/// the first pass of the scene's budget ([`Budget`]): depth 0 and 1 of an interval cost
+/// 2 + 6.
 pub const PROBE_EVALS: usize = 8;
 
 /// The scene's refinement budget, evaluations of f per lattice line (both families
-/// counted where both are traced). 8 192: a quarter of [`grid::LINE_EVALS`], and above
-/// what the stiffest function measured spends on its worst line at the default tolerance
-/// (`sin(1/x)`, 4 570), so a function the lattice resolves is refined as if there were no
-/// budget; `sin(1e7*x)*cos(1e7*z)` at the default grid (320 × 320 lattice lines) is held
-/// to 5.2 M evaluations instead of 34 M.
+/// counted where both are traced): half of [`grid::LINE_EVALS`], and far above what
+/// functions the lattice resolves spend on average (the spike `exp(-10000*(x^2+z^2))` at
+/// grid 200, the most measured: about 3 400), so they are refined as if there were no
+/// budget; `sin(1e7*x)*cos(1e7*z)` at the default grid is held to 11 M evaluations
+/// instead of 34 M.
 pub const SCENE_LINE_EVALS: usize = 16_384;
+
+/// The scene's refinement budget while its lines are traced.
+///
+/// A function that oscillates far faster than the lattice never converges, and at
+/// [`grid::MAX_DEPTH`] every interval of every line and piece costs thousands of
+/// evaluations and leaves as many segments of noise for the engine. So the scene has a
+/// budget, [`SCENE_LINE_EVALS`] per lattice line. Every job (line or piece) is first
+/// traced with its share of it by intervals, at least [`PROBE_EVALS`] an interval; the
+/// jobs that spent their share (few, for a function the lattice resolves) share what is
+/// left equally, up to [`grid::LINE_EVALS`] each, and are traced again if that is more
+/// (`Lines3::settle`). A job that never reached its budget is exactly as if it had none,
+/// and the shares are fixed before tracing, so the drawing does not depend on threads.
+struct Budget {
+    shares: Shares,
+    /// Evaluations made so far, and the error and extent found by the jobs kept.
+    evals: usize,
+    dev: f64,
+    beyond: Option<(f64, f64)>,
+    /// The jobs that spent their first share: item, job, what the first pass found.
+    spent: Vec<(usize, Job, Traced)>,
+}
+
+/// The scene's budget and the lattice intervals its jobs span, for the first shares.
+#[derive(Clone, Copy)]
+struct Shares {
+    total: usize,
+    intervals: usize,
+}
+
+impl Shares {
+    /// The first share of `job`: its part of the budget by intervals, at least
+    /// [`PROBE_EVALS`] an interval, at most [`grid::LINE_EVALS`].
+    fn probe(&self, job: &Job) -> usize {
+        let n = job.2.abs_diff(job.3);
+        let share = (self.total as f64 * n as f64 / self.intervals as f64) as usize;
+        share.max(PROBE_EVALS * n).min(grid::LINE_EVALS)
+    }
+}
+
+impl Budget {
+    /// Counts one job of the first pass, traced as item `item`.
+    fn record(&mut self, item: usize, job: Job, t: Traced) {
+        self.evals += t.evals;
+        if t.evals >= self.shares.probe(&job) {
+            self.spent.push((item, job, t));
+        } else {
+            self.take(&Traced { evals: 0, ..t });
+        }
+    }
+
+    /// Adds a job's evaluations, error and extent.
+    fn take(&mut self, t: &Traced) {
+        self.evals += t.evals;
+        self.dev = self.dev.max(t.dev);
+        if let Some((lo, hi)) = t.beyond {
+            let (l0, h0) = self.beyond.unwrap_or((lo, hi));
+            self.beyond = Some((l0.min(lo), h0.max(hi)));
+        }
+    }
+}
 
 impl Lines3<'_> {
     fn positions(&self, f: Family) -> &Positions {
@@ -712,12 +928,20 @@ impl Lines3<'_> {
 
     /// Traces line `k` of family `f` from lattice point `t0` to `t1` (either direction),
     /// refined, spending at most about `budget` evaluations (see [`grid::Tracer::budget`]).
-    fn trace(&self, (f, k, t0, t1): Job, budget: usize) -> Traced {
+    fn trace(&self, job: Job, budget: usize) -> (Vec<DVec2>, Traced) {
+        let mut out = Vec::new();
+        let t = self.trace_into(job, budget, &mut out);
+        (out, t)
+    }
+
+    /// [`Lines3::trace`] into `out`, which must be empty (the tracer compares each point
+    /// with the one before).
+    fn trace_into(&self, (f, k, t0, t1): Job, budget: usize, out: &mut Vec<DVec2>) -> Traced {
+        debug_assert!(out.is_empty(), "the tracer starts a fresh line");
         let c = self.positions(f)[k].0;
         let along = self.positions(f.other());
         let expr = &self.scene.expression;
         let proj = self.proj;
-        let mut out = Vec::new();
         let (ylo, yhi) = self.y_extent;
         let beyond: std::cell::Cell<Option<(f64, f64)>> = std::cell::Cell::new(None);
         let mut tracer = grid::Tracer {
@@ -740,7 +964,7 @@ impl Lines3<'_> {
             budget,
             evals: 0,
             max_dev: 0.0,
-            out: &mut out,
+            out: &mut *out,
         };
         let n = along.len();
         let page_at = |t: usize| match f {
@@ -778,89 +1002,83 @@ impl Lines3<'_> {
             }
         }
         Traced {
-            points: out,
             evals,
             dev: dev.max(0.0),
             beyond: beyond.get(),
         }
     }
 
-    /// Traces every job, within the scene's refinement budget, in parallel: the result
-    /// does not depend on the threads.
-    ///
-    /// A function that oscillates far faster than the lattice never converges, and at
-    /// [`grid::MAX_DEPTH`] every interval of every line and piece costs thousands of
-    /// evaluations and leaves as many segments of noise for the engine. So the scene has a
-    /// budget, [`SCENE_LINE_EVALS`] per lattice line; every job is first traced with its
-    /// share of it by intervals (at least [`PROBE_EVALS`] an interval); the jobs that
-    /// spent their share (few, for a function the lattice resolves) share what is left
-    /// equally, up to [`grid::LINE_EVALS`] each, and are traced again if that is more. A
-    /// job that never reached its budget is exactly as if it had none.
-    fn trace_all(&self, jobs: &[Job], lattice_lines: usize) -> (Vec<Vec<DVec2>>, usize) {
-        use rayon::prelude::*;
-        let budget = SCENE_LINE_EVALS * lattice_lines;
-        let intervals: usize = jobs.iter().map(|j| j.2.abs_diff(j.3)).sum();
-        // Each job's share of the budget by its intervals, at least PROBE_EVALS an interval.
-        let probe = |j: &Job| {
-            let n = j.2.abs_diff(j.3);
-            let share = (budget as f64 * n as f64 / intervals.max(1) as f64) as usize;
-            share.max(PROBE_EVALS * n).min(grid::LINE_EVALS)
-        };
-        let mut traced: Vec<Traced> = jobs.par_iter().map(|j| self.trace(*j, probe(j))).collect();
-        let spent: Vec<usize> = (0..jobs.len())
-            .filter(|&i| traced[i].evals >= probe(&jobs[i]))
-            .collect();
-        let mut evals: usize = traced.iter().map(|t| t.evals).sum();
-        if !spent.is_empty() {
-            let left = budget.saturating_sub(evals);
-            let share = (left / spent.len()).min(grid::LINE_EVALS);
-            let again: Vec<(usize, Traced)> = spent
-                .par_iter()
-                .filter(|&&i| share > probe(&jobs[i]))
-                .map(|&i| (i, self.trace(jobs[i], share)))
-                .collect();
-            for (i, t) in again {
-                evals += t.evals;
-                traced[i] = t;
-            }
+    /// The scene's refinement budget for `lattice_lines` lattice lines whose jobs span
+    /// `intervals` lattice intervals (see [`Budget`]).
+    fn budget(&self, lattice_lines: usize, intervals: usize) -> Budget {
+        Budget {
+            shares: Shares {
+                total: SCENE_LINE_EVALS * lattice_lines,
+                intervals: intervals.max(1),
+            },
+            evals: 0,
+            dev: 0.0,
+            beyond: None,
+            spent: Vec::new(),
         }
-        let mut dev = 0.0f64;
-        let mut beyond: Option<(f64, f64)> = None;
-        let points = traced
-            .into_iter()
-            .map(|t| {
-                dev = dev.max(t.dev);
-                if let Some((lo, hi)) = t.beyond {
-                    let (l0, h0) = beyond.unwrap_or((lo, hi));
-                    beyond = Some((l0.min(lo), h0.max(hi)));
-                }
-                t.points
-            })
-            .collect();
-        let mut max_dev = self.max_dev.lock().unwrap_or_else(|e| e.into_inner());
-        *max_dev = max_dev.max(dev);
-        if let Some((lo, hi)) = beyond {
-            let mut b = self.beyond.lock().unwrap_or_else(|e| e.into_inner());
-            let (l0, h0) = b.unwrap_or(self.y_extent);
-            *b = Some((l0.min(lo), h0.max(hi)));
-        }
-        (points, evals)
     }
 
-    fn item(&self, f: Family, k: usize, points: Vec<DVec2>, anchors: Vec<usize>) -> Item {
-        let (at, grid_index) = self.positions(f)[k];
-        Item {
-            points,
-            anchors,
-            draw: self.scene.lines.draws(f) && grid_index.is_some(),
-            family: f,
-            line: grid_index.unwrap_or(usize::MAX),
-            at,
+    /// The second pass of the budget: the jobs that spent their share are traced again
+    /// with an equal part of what is left (if that is more), and their items replaced;
+    /// the sampling error and the values beyond the extent are recorded. Returns the
+    /// evaluations made in both passes.
+    fn settle(&self, mut b: Budget, items: &mut Items) -> usize {
+        use rayon::prelude::*;
+        if !b.spent.is_empty() {
+            let left = b.shares.total.saturating_sub(b.evals);
+            let share = (left / b.spent.len()).min(grid::LINE_EVALS);
+            let spent = std::mem::take(&mut b.spent);
+            let shares = b.shares;
+            let again: Vec<(usize, Option<Vec<DVec2>>, Traced)> = spent
+                .into_par_iter()
+                .map(|(item, job, first)| {
+                    if share > shares.probe(&job) {
+                        let (pts, t) = self.trace(job, share);
+                        (item, Some(pts), t)
+                    } else {
+                        // Kept as traced; its evaluations are counted already.
+                        (item, None, Traced { evals: 0, ..first })
+                    }
+                })
+                .collect();
+            let mut replaced = Vec::new();
+            for (item, pts, t) in again {
+                b.take(&t);
+                if let Some(pts) = pts {
+                    replaced.push((item, pts));
+                }
+            }
+            items.replace_points(replaced);
         }
+        let mut max_dev = self.max_dev.lock().unwrap_or_else(|e| e.into_inner());
+        *max_dev = max_dev.max(b.dev);
+        if let Some((lo, hi)) = b.beyond {
+            let mut e = self.beyond.lock().unwrap_or_else(|e| e.into_inner());
+            let (l0, h0) = e.unwrap_or(self.y_extent);
+            *e = Some((l0.min(lo), h0.max(hi)));
+        }
+        b.evals
+    }
+
+    /// Adds line `k` of family `f` to `items` as a curve; returns its number.
+    fn curve(&self, items: &mut Items, f: Family, k: usize) -> usize {
+        let (at, grid_index) = self.positions(f)[k];
+        items.add_curve(
+            self.scene.lines.draws(f) && grid_index.is_some(),
+            f,
+            grid_index.unwrap_or(usize::MAX),
+            at,
+        )
     }
 
     /// Whole lines of one family, front to back, each anchored to the one before.
-    fn single(&self, f: Family) -> (Vec<Item>, usize) {
+    fn single(&self, f: Family) -> (Items, usize) {
+        use rayon::prelude::*;
         let n_along = self.positions(f.other()).len();
         let (t0, t1) = if self.proj.points_ascending(f) {
             (0, n_along - 1)
@@ -868,18 +1086,30 @@ impl Lines3<'_> {
             (n_along - 1, 0)
         };
         let lines = order(self.positions(f).len(), self.proj.lines_ascending(f));
-        let jobs: Vec<Job> = lines.iter().map(|&k| (f, k, t0, t1)).collect();
-        let (traced, evals) = self.trace_all(&jobs, lines.len());
-        let mut items = Vec::with_capacity(lines.len());
-        for (&k, pts) in lines.iter().zip(traced) {
-            let anchors = items.len().checked_sub(1).into_iter().collect();
-            items.push(self.item(f, k, pts, anchors));
+        let mut budget = self.budget(lines.len(), lines.len() * (n_along - 1));
+        let shares = budget.shares;
+        // Traced in parallel; the order of the items does not depend on the threads.
+        let traced: Vec<(Vec<DVec2>, Traced)> = lines
+            .par_iter()
+            .map(|&k| {
+                let job = (f, k, t0, t1);
+                self.trace(job, shares.probe(&job))
+            })
+            .collect();
+        let mut items = Items::new();
+        for (&k, (pts, t)) in lines.iter().zip(traced) {
+            let before: Option<usize> = items.len().checked_sub(1);
+            let c = self.curve(&mut items, f, k);
+            budget.record(items.len(), (f, k, t0, t1), t);
+            items.push(&pts, before.as_slice(), c);
         }
+        let evals = self.settle(budget, &mut items);
         (items, evals)
     }
 
     /// The wireframe order (see the module doc), over every lattice line.
-    fn wireframe(&self) -> (Vec<Item>, usize) {
+    fn wireframe(&self) -> (Items, usize) {
+        use rayon::prelude::*;
         let p = self.proj.primary();
         let s = p.other();
         let n_s = self.positions(s).len();
@@ -890,37 +1120,74 @@ impl Lines3<'_> {
         };
         let prim = order(self.positions(p).len(), self.proj.lines_ascending(p));
         let sec = order(n_s, self.proj.lines_ascending(s));
-        // Every line and piece is traced (in parallel), then laid out in processing order.
-        let mut jobs: Vec<Job> = prim.iter().map(|&k| (p, k, t0, t1)).collect();
-        for t in 1..prim.len() {
-            jobs.extend(sec.iter().map(|&b| (s, b, prim[t - 1], prim[t])));
-        }
-        let (mut traced, evals) = self.trace_all(&jobs, prim.len() + n_s);
-        let mut pieces = traced.split_off(prim.len()).into_iter();
-        let lines = traced;
-        let mut items = Vec::with_capacity(lines.len() + pieces.len());
-        let mut prev: Option<usize> = None; // item index of the line before
-        for (&k, pts) in prim.iter().zip(lines) {
-            let mut anchors = Vec::new();
-            if let Some(ip) = prev {
-                // Each piece is joined to the piece before it in the strip (the cells
-                // between them), and to the line in front where that piece does not reach.
-                let first = items.len();
+        // Lines of n_s − 1 intervals, and a piece of one interval per strip and line.
+        let intervals = prim.len() * (n_s - 1) + (prim.len() - 1) * n_s;
+        let mut budget = self.budget(prim.len() + n_s, intervals);
+        // Every line and piece is traced in parallel, then laid out in processing order,
+        // a batch of lines (each with the strip before it) at a time: freed buffers of one
+        // batch serve the next, so the copy laid out never coexists with all the traced
+        // buffers. The pieces of one strip go into one buffer (points, and where each piece
+        // ends): one allocation per strip rather than per piece.
+        type Strip = (Vec<DVec2>, Vec<(usize, Traced)>);
+        let shares = budget.shares;
+        let trace_line_and_strip = |t: usize| -> ((Vec<DVec2>, Traced), Option<Strip>) {
+            let job = (p, prim[t], t0, t1);
+            let line = self.trace(job, shares.probe(&job));
+            let strip = (t > 0).then(|| {
+                let (kp, k) = (prim[t - 1], prim[t]);
+                let (mut pts, mut ends) = (Vec::new(), Vec::with_capacity(sec.len()));
+                let mut one = Vec::new();
                 for &b in &sec {
-                    let pts = pieces.next().expect("one piece per strip and line");
-                    let mut a = vec![ip];
-                    if items.len() > first {
-                        a.insert(0, items.len() - 1);
-                    }
-                    items.push(self.item(s, b, pts, a));
+                    one.clear();
+                    let job = (s, b, kp, k);
+                    let traced = self.trace_into(job, shares.probe(&job), &mut one);
+                    pts.extend_from_slice(&one);
+                    ends.push((pts.len(), traced));
                 }
-                // The far line is joined to the near one, and beyond the near one's ends
-                // to the strip's edge pieces.
-                anchors = vec![ip, first, items.len() - 1];
+                (pts, ends)
+            });
+            (line, strip)
+        };
+        // Not reserved: a growing array only touches the memory it fills.
+        let mut items = Items::new();
+        // One curve per secondary line, shared by its pieces in every strip.
+        let sec_curves: Vec<usize> = sec.iter().map(|&b| self.curve(&mut items, s, b)).collect();
+        let mut prev: Option<usize> = None; // item index of the line before
+        for batch in (0..prim.len()).collect::<Vec<_>>().chunks(TRACE_BATCH) {
+            let traced: Vec<_> = batch.par_iter().map(|&t| trace_line_and_strip(t)).collect();
+            for (&t, ((pts, lt), strip)) in batch.iter().zip(traced) {
+                let mut anchors: &[usize] = &[];
+                let edges;
+                if let Some(ip) = prev {
+                    // Each piece is joined to the piece before it in the strip (the cells
+                    // between them), and to the line in front where that piece does not
+                    // reach.
+                    let first = items.len();
+                    let (strip, ends) = strip.expect("a strip before every line but the first");
+                    let mut start = 0;
+                    for ((&c, &(end, pt)), &b) in sec_curves.iter().zip(&ends).zip(&sec) {
+                        let piece = &strip[start..end];
+                        start = end;
+                        let before = items.len();
+                        budget.record(before, (s, b, prim[t - 1], prim[t]), pt);
+                        if before > first {
+                            items.push(piece, &[before - 1, ip], c);
+                        } else {
+                            items.push(piece, &[ip], c);
+                        }
+                    }
+                    // The far line is joined to the near one, and beyond the near one's ends
+                    // to the strip's edge pieces.
+                    edges = [ip, first, items.len() - 1];
+                    anchors = &edges;
+                }
+                prev = Some(items.len());
+                let c = self.curve(&mut items, p, prim[t]);
+                budget.record(items.len(), (p, prim[t], t0, t1), lt);
+                items.push(&pts, anchors, c);
             }
-            prev = Some(items.len());
-            items.push(self.item(p, k, pts, anchors));
         }
+        let evals = self.settle(budget, &mut items);
         (items, evals)
     }
 }
@@ -956,14 +1223,99 @@ pub struct Stats {
 /// Runs the horizon engine over `items` and collects the visible runs of the drawn ones.
 /// Runs of one curve that meet end to end (the pieces of a z-line across strips) become
 /// one path; paths shorter than `tolerance` are dropped.
-pub fn remove_hidden(items: &[Item], tolerance: f64) -> (Vec<Path>, Stats) {
+pub fn remove_hidden(items: &Items, tolerance: f64) -> (Vec<Path>, Stats) {
     remove_hidden_with(items, tolerance, false)
 }
 
+/// The anchors of the items, each made when an item first names it and dropped after the
+/// last item that names it: only those of about one strip are alive at a time. Making
+/// them in that order matters — an anchor takes its segment identifiers when it is made,
+/// and the engine prefers the older of two equal bounds.
+struct AnchorCache<'a> {
+    /// Per item: its slot in `slots`, or [`AnchorCache::NONE`] / [`AnchorCache::GONE`].
+    slot: Vec<u32>,
+    /// Per item: the last item that names it as an anchor.
+    last_use: Vec<u32>,
+    /// The anchors alive (`None`: the line joins no strip, see [`Anchor::new`]).
+    slots: Vec<Option<Anchor<'a>>>,
+    free: Vec<u32>,
+}
+
+impl<'a> AnchorCache<'a> {
+    /// Not made yet.
+    const NONE: u32 = u32::MAX;
+    /// Made and dropped after its last use.
+    const GONE: u32 = u32::MAX - 1;
+
+    fn new(items: &Items) -> AnchorCache<'a> {
+        let mut last_use = vec![0u32; items.len()];
+        for (i, m) in items.meta.iter().enumerate() {
+            for &a in m.anchors.iter().take_while(|&&a| a != NO_ANCHOR) {
+                let u = &mut last_use[a as usize];
+                *u = (*u).max(i as u32);
+            }
+        }
+        AnchorCache {
+            slot: vec![Self::NONE; items.len()],
+            last_use,
+            slots: Vec::new(),
+            free: Vec::new(),
+        }
+    }
+
+    /// Makes the anchors of `item` that are not made yet.
+    fn make(&mut self, items: &'a Items, item: &Item) {
+        for &a in item.anchors {
+            let a = a as usize;
+            if self.slot[a] == Self::NONE {
+                let anchor = Anchor::new(items.get(a).points);
+                let s = match self.free.pop() {
+                    Some(s) => {
+                        self.slots[s as usize] = anchor;
+                        s
+                    }
+                    None => {
+                        self.slots.push(anchor);
+                        (self.slots.len() - 1) as u32
+                    }
+                };
+                self.slot[a] = s;
+            }
+        }
+    }
+
+    /// The anchors of `item` that join a strip, in its order.
+    fn of<'s>(&'s self, item: &Item<'s>) -> impl Iterator<Item = &'s Anchor<'a>> + 's {
+        item.anchors.iter().filter_map(move |&a| {
+            let s = self.slot[a as usize];
+            debug_assert!(s != Self::NONE && s != Self::GONE, "anchor {a} not made");
+            self.slots[s as usize].as_ref()
+        })
+    }
+
+    /// Drops the anchors that item `i` was the last to name.
+    fn release(&mut self, i: usize, item: &Item) {
+        for &a in item.anchors {
+            let a = a as usize;
+            let s = self.slot[a];
+            if self.last_use[a] as usize == i && s != Self::GONE {
+                self.slots[s as usize] = None;
+                self.free.push(s);
+                self.slot[a] = Self::GONE;
+            }
+        }
+    }
+}
+
 /// [`remove_hidden`], with the hidden runs of drawn lines too if `want_hidden`.
-pub fn remove_hidden_with(items: &[Item], tolerance: f64, want_hidden: bool) -> (Vec<Path>, Stats) {
+pub fn remove_hidden_with(items: &Items, tolerance: f64, want_hidden: bool) -> (Vec<Path>, Stats) {
+    assert!(
+        items.len() < AnchorCache::GONE as usize,
+        "at most {} items",
+        AnchorCache::GONE
+    );
     let mut engine = Horizon::new(tolerance);
-    let mut anchors: Vec<Option<Option<Anchor>>> = vec![None; items.len()];
+    let mut anchors = AnchorCache::new(items);
     let mut paths: Vec<Path> = Vec::new();
     // The index in `paths` of the last path of each curve (by family, then grid index),
     // to join runs that meet.
@@ -978,27 +1330,19 @@ pub fn remove_hidden_with(items: &[Item], tolerance: f64, want_hidden: bool) -> 
     let mut stats = Stats::default();
     let mut buf = PieceBuf::default();
     let mut hidden_buf = PieceBuf::default();
-    for item in items {
+    for (i, item) in items.iter().enumerate() {
         stats.segments_in += item.points.len().saturating_sub(1);
-        for &a in &item.anchors {
-            if anchors[a].is_none() {
-                anchors[a] = Some(Anchor::new(&items[a].points));
-            }
-        }
-        let list: Vec<&Anchor> = item
-            .anchors
-            .iter()
-            .filter_map(|&a| anchors[a].as_ref().and_then(|x| x.as_ref()))
-            .collect();
+        anchors.make(items, &item);
         buf.clear();
         hidden_buf.clear();
         let want = want_hidden && item.draw;
-        engine.process_into(
-            &item.points,
-            &list,
+        engine.process_with(
+            item.points,
+            anchors.of(&item),
             &mut buf,
             want.then_some(&mut hidden_buf),
         );
+        anchors.release(i, &item);
         if !item.draw {
             continue;
         }
@@ -1123,11 +1467,11 @@ mod tests {
             .map(|i| i.line)
             .collect();
         assert_eq!(xs, vec![0, 1, 2, 3]);
-        let zs: Vec<usize> = p.items[1..4].iter().map(|i| i.line).collect();
+        let zs: Vec<usize> = (1..4).map(|i| p.items.get(i).line).collect();
         assert_eq!(zs, vec![0, 1, 2]);
-        assert_eq!(p.items[1].anchors, vec![0]);
-        assert_eq!(p.items[2].anchors, vec![1, 0]);
-        assert_eq!(p.items[4].anchors, vec![0, 1, 3]);
+        assert_eq!(p.items.get(1).anchors, [0]);
+        assert_eq!(p.items.get(2).anchors, [1, 0]);
+        assert_eq!(p.items.get(4).anchors, [0, 1, 3]);
     }
 
     #[test]
@@ -1208,7 +1552,7 @@ mod tests {
         s.view = View::new(30.0, 90.0).unwrap();
         s.grid = (6, 6);
         let p = prepare(&s).unwrap();
-        let drawn_in: f64 = p.items.iter().map(|i| length(&i.points)).sum();
+        let drawn_in: f64 = p.items.iter().map(|i| length(i.points)).sum();
         let (paths, _) = remove_hidden(&p.items, s.tolerance);
         let drawn: f64 = paths.iter().map(|p| length(&p.points)).sum();
         assert!(

@@ -34,7 +34,7 @@ use std::time::{Duration, Instant};
 
 use horizon::expr::Expression;
 use horizon::grid::Refine;
-use horizon::scene::{prepare, remove_hidden, Item, Scene, DEFAULT_SAMPLING_MM};
+use horizon::scene::{prepare, remove_hidden, Items, Scene, DEFAULT_SAMPLING_MM};
 use horizon::view::View;
 use horizon::{Drawing, Lines, Occlusion, Path as DrawnPath};
 use serde_json::Value;
@@ -1480,7 +1480,7 @@ enum Compared {
 /// every item: the pieces of drawn items in order, each continuing the last path of its
 /// curve and kind if it starts within `JOIN_MM` of that path's end, and paths shorter
 /// than the tolerance dropped. So the pieces the reference checks are what is drawn.
-fn paths_from(items: &[Item], pieces: &[common::Pieces], tolerance: f64) -> Vec<DrawnPath> {
+fn paths_from(items: &Items, pieces: &[common::Pieces], tolerance: f64) -> Vec<DrawnPath> {
     let mut paths: Vec<DrawnPath> = Vec::new();
     let mut last = std::collections::HashMap::new();
     for (item, pieces) in items.iter().zip(pieces) {
@@ -1515,7 +1515,7 @@ fn paths_from(items: &[Item], pieces: &[common::Pieces], tolerance: f64) -> Vec<
 /// as many as the earlier segments over its page X, against each of them; so the sum over
 /// segments of the square of the segments that share a column of page X with it
 /// ([`common::reference::BUCKET`] wide, as the reference indexes them).
-fn reference_work(items: &[Item]) -> f64 {
+fn reference_work(items: &Items) -> f64 {
     let column = |x: f64| (x / common::reference::BUCKET).floor() as i64;
     let spans = || {
         items.iter().flat_map(|i| {
@@ -1551,8 +1551,8 @@ fn compare_case(c: &Case) -> Result<Compared, String> {
     let lines: Vec<common::Line> = items
         .iter()
         .map(|i| common::Line {
-            points: i.points.clone(),
-            anchors: i.anchors.clone(),
+            points: i.points.to_vec(),
+            anchors: i.anchors.iter().map(|&a| a as usize).collect(),
         })
         .collect();
     let pieces = common::run_engine(&lines, scene.tolerance);

@@ -386,8 +386,8 @@ fn check_scene(case: &SceneCase, n: usize) -> Result<Totals, String> {
         .items
         .iter()
         .map(|it| Line {
-            points: it.points.clone(),
-            anchors: it.anchors.clone(),
+            points: it.points.to_vec(),
+            anchors: it.anchors.iter().map(|&a| a as usize).collect(),
         })
         .collect();
     check_lines(&lines, scene.tolerance, n).map_err(|e| {
@@ -506,13 +506,19 @@ fn fixed_with(
     };
     let t = check_scene(&case, 16).unwrap_or_else(|e| panic!("{e}"));
     assert!(t.spec > 0.0, "{case}: nothing clearly visible: {t:?}");
+    // What is drawn lies between what is clearly visible and that plus the length within
+    // the tolerance of a change of visibility (neither clearly visible nor clearly hidden;
+    // it grows with the occluder lines near contours).
+    let unclear = t.total - t.spec - t.hidden;
+    let slack = 1e-6 * t.total;
     assert!(
-        (t.drawn - t.spec).abs() <= 1e-3 * t.spec,
-        "{case}: drawn {} mm, clearly visible {} mm (differ by {:.4}%), total {} mm, \
-         clearly hidden {} mm",
+        t.drawn >= t.spec - slack && t.drawn <= t.spec + unclear + slack,
+        "{case}: drawn {} mm, clearly visible {} mm (differ by {:.4}%), unclear {} mm, \
+         total {} mm, clearly hidden {} mm",
         t.drawn,
         t.spec,
         100.0 * (t.drawn - t.spec) / t.spec,
+        unclear,
         t.total,
         t.hidden
     );
