@@ -173,27 +173,34 @@ impl Truth {
     /// Whether nothing of the surface lies in front of the point `w` (on the surface or
     /// not): the sign of y − f along the view ray from `w` never changes over the domain.
     fn clear(&self, w: DVec3) -> bool {
+        !self.crosses(w, self.ds, |_| true)
+    }
+
+    /// Whether the view ray from `w` toward the viewer, marched in steps of `step`, crosses
+    /// the surface (the sign of y − f changes) at a point `p` with `counts(p)`, over the
+    /// domain.
+    fn crosses(&self, w: DVec3, step: f64, counts: impl Fn(DVec3) -> bool) -> bool {
         let v = self.toward;
         let mut sign = 0.0;
         let mut s = 0.0;
         loop {
             let q = w + v * s;
             if (v.y > 0.0 && q.y > self.fmax) || (v.y < 0.0 && q.y < self.fmin) {
-                return true;
+                return false;
             }
             if self.inside(q) {
                 let g = q.y - self.f.eval(q.x, q.z);
-                if g * sign < 0.0 {
-                    return false;
+                if g * sign < 0.0 && counts(q) {
+                    return true;
                 }
                 if g != 0.0 {
                     sign = g.signum();
                 }
             } else if sign != 0.0 || s > 0.0 && !self.inside(w) && self.left(w, q) {
                 // Left the domain (or passed it by without entering).
-                return true;
+                return false;
             }
-            s += self.ds;
+            s += step;
         }
     }
 
@@ -267,29 +274,9 @@ impl Truth {
     /// Whether the surface crosses the view ray from `q` toward the viewer at least
     /// [`BEHIND_MM`] (page depth) in front of `q`, over the domain.
     fn behind(&self, q: DVec3, m: &[[f64; 4]; 3]) -> bool {
-        let v = self.toward;
         let depth = |p: DVec3| row3(&m[2]).dot(p) + m[2][3];
         let d0 = depth(q);
-        let mut sign = 0.0;
-        let mut s = 0.0;
-        loop {
-            let p = q + v * s;
-            if (v.y > 0.0 && p.y > self.fmax) || (v.y < 0.0 && p.y < self.fmin) {
-                return false;
-            }
-            if self.inside(p) {
-                let g = p.y - self.f.eval(p.x, p.z);
-                if g * sign < 0.0 && d0 - depth(p) >= BEHIND_MM {
-                    return true;
-                }
-                if g != 0.0 {
-                    sign = g.signum();
-                }
-            } else if s > 0.0 && self.left(q, p) {
-                return false;
-            }
-            s += self.ds * STEP_FRACTION;
-        }
+        self.crosses(q, self.ds * STEP_FRACTION, |p| d0 - depth(p) >= BEHIND_MM)
     }
 
     /// Whether the surface point at `w` is seen (see the file's doc).
