@@ -1334,25 +1334,31 @@ fn table(title: &str, failures: &[Failure]) -> String {
     s
 }
 
-#[test]
-fn corpus_of_extreme_inputs() {
-    let cases = corpus();
-    assert!(cases.len() >= 30);
-    let failures = Mutex::new(Vec::new());
+/// Runs `work` on every case (with its index), on as many threads as the machine has
+/// (2 to 8), each taking the next case as it is done.
+fn each_case(cases: &[Case], work: impl Fn(usize, &Case) + Sync) {
     let next = AtomicUsize::new(0);
     let threads = std::thread::available_parallelism()
         .map_or(2, |n| n.get())
         .clamp(2, 8);
-    let t0 = Instant::now();
     std::thread::scope(|s| {
         for _ in 0..threads {
             s.spawn(|| loop {
                 let i = next.fetch_add(1, Ordering::Relaxed);
                 let Some(c) = cases.get(i) else { break };
-                run_case(c, &failures);
+                work(i, c);
             });
         }
     });
+}
+
+#[test]
+fn corpus_of_extreme_inputs() {
+    let cases = corpus();
+    assert!(cases.len() >= 30);
+    let failures = Mutex::new(Vec::new());
+    let t0 = Instant::now();
+    each_case(&cases, |_, c| run_case(c, &failures));
     let mut failures = failures.into_inner().unwrap();
     let order: Vec<&str> = cases.iter().map(|c| c.name).collect();
     failures.sort_by_key(|f| order.iter().position(|n| *n == f.case));
@@ -1602,21 +1608,11 @@ fn corpus_agrees_with_the_reference() {
     // Per case: what became of it, and the seconds it took.
     type Outcome = (Result<Compared, String>, f64);
     let results: Vec<Mutex<Option<Outcome>>> = cases.iter().map(|_| Mutex::new(None)).collect();
-    let next = AtomicUsize::new(0);
-    let threads = std::thread::available_parallelism()
-        .map_or(2, |n| n.get())
-        .clamp(2, 8);
     let t0 = Instant::now();
-    std::thread::scope(|s| {
-        for _ in 0..threads {
-            s.spawn(|| loop {
-                let i = next.fetch_add(1, Ordering::Relaxed);
-                let Some(c) = cases.get(i) else { break };
-                let t = Instant::now();
-                let r = compare_case(c);
-                *results[i].lock().unwrap() = Some((r, t.elapsed().as_secs_f64()));
-            });
-        }
+    each_case(&cases, |i, c| {
+        let t = Instant::now();
+        let r = compare_case(c);
+        *results[i].lock().unwrap() = Some((r, t.elapsed().as_secs_f64()));
     });
     let mut failures = Vec::new();
     let (mut compared, mut unmapped, mut in_part) = (0, 0, 0);
