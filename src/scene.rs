@@ -1450,6 +1450,29 @@ mod tests {
     }
 
     #[test]
+    fn replaced_points_keep_the_other_items_and_the_anchors() {
+        let p = |x: f64| DVec2::new(x, 0.0);
+        let mut items = Items::new();
+        let c = items.add_curve(true, Family::X, 0, 0.0);
+        items.push(&[p(0.0), p(1.0)], &[], c);
+        items.push(&[p(2.0), p(3.0), p(4.0)], &[0], c);
+        items.push(&[p(5.0), p(6.0)], &[1, 0], c);
+        items.replace_points(vec![(1, vec![p(7.0), p(8.0)])]);
+        let got: Vec<(Vec<DVec2>, Vec<u32>)> = items
+            .iter()
+            .map(|i| (i.points.to_vec(), i.anchors.to_vec()))
+            .collect();
+        assert_eq!(
+            got,
+            vec![
+                (vec![p(0.0), p(1.0)], vec![]),
+                (vec![p(7.0), p(8.0)], vec![0]),
+                (vec![p(5.0), p(6.0)], vec![1, 0]),
+            ]
+        );
+    }
+
+    #[test]
     fn wireframe_order_puts_strip_pieces_before_the_far_line() {
         let mut s = scene("x*z");
         s.grid = (3, 4);
