@@ -616,20 +616,13 @@ impl Horizon {
         // As popping the records one by one while they qualify, but moved in one block:
         // a line across the whole page moves every record.
         // (A NaN end moves neither way, as with the comparisons one at a time.)
-        let goes_right = |r: &Rec| r.x1 > x;
-        let goes_left = |r: &Rec| r.x1 <= x;
-        let keep = self
-            .left
-            .iter()
-            .rposition(|r| !goes_right(r))
-            .map_or(0, |i| i + 1);
-        self.right.extend(self.left.drain(keep..).rev());
-        let keep = self
-            .right
-            .iter()
-            .rposition(|r| !goes_left(r))
-            .map_or(0, |i| i + 1);
-        self.left.extend(self.right.drain(keep..).rev());
+        // Moves the records at the top of `from` that satisfy `moves` onto `to`, in order.
+        fn shift(from: &mut Vec<Rec>, to: &mut Vec<Rec>, moves: impl Fn(&Rec) -> bool) {
+            let keep = from.iter().rposition(|r| !moves(r)).map_or(0, |i| i + 1);
+            to.extend(from.drain(keep..).rev());
+        }
+        shift(&mut self.left, &mut self.right, |r| r.x1 > x);
+        shift(&mut self.right, &mut self.left, |r| r.x1 <= x);
     }
 
     /// Merges a run whose X strictly increases.

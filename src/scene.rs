@@ -729,19 +729,19 @@ fn build(
         px: &px,
         pz: &pz,
         page: lattice_page,
-        max_dev: std::sync::Mutex::new(0.0),
         y_extent,
-        beyond: std::sync::Mutex::new(None),
     };
-    let (mut items, evals) = match (scene.occlusion, scene.lines) {
+    let (mut items, traced) = match (scene.occlusion, scene.lines) {
         (Occlusion::Lines, Lines::X) => lines.single(Family::X),
         (Occlusion::Lines, Lines::Z) => lines.single(Family::Z),
         _ => lines.wireframe(),
     };
-    evaluations += evals;
-    let sampling_error = *lines.max_dev.lock().unwrap_or_else(|e| e.into_inner());
+    evaluations += traced.evals;
+    let sampling_error = traced.dev;
     let projection = refit(&mut items, projection, scene.page, scene.margin);
-    let beyond = *lines.beyond.lock().unwrap_or_else(|e| e.into_inner());
+    let beyond = traced
+        .beyond
+        .map(|(lo, hi)| (lo.min(y_extent.0), hi.max(y_extent.1)));
     let prepared = Prepared {
         grid,
         projection,
@@ -816,19 +816,16 @@ struct Lines3<'a> {
     pz: &'a Positions,
     /// Page points of the lattice (clipped values NaN), row by row (z), as the lattice.
     page: Vec<DVec2>,
-    /// The y extent the box was normalised to, and the extent of the kept values that
-    /// tracing found beyond it.
+    /// The y extent the box was normalised to.
     y_extent: (f64, f64),
-    beyond: std::sync::Mutex<Option<(f64, f64)>>,
-    /// The largest sampling error found while tracing, page mm.
-    max_dev: std::sync::Mutex<f64>,
 }
 
 /// A line or piece to trace: family, line, first and last lattice point along it.
 type Job = (Family, usize, usize, usize);
 
-/// What tracing one job found besides its points: the evaluations it made, the largest
-/// sampling error (page mm) and the range of the kept values beyond the y extent.
+/// What tracing one job (or all of them) found besides the points: the evaluations made,
+/// the largest sampling error (page mm) and the range of the kept values beyond the y
+/// extent.
 #[derive(Clone, Copy)]
 struct Traced {
     evals: usize,
@@ -890,11 +887,11 @@ impl Shares {
 impl Budget {
     /// Counts one job of the first pass, traced as item `item`.
     fn record(&mut self, item: usize, job: Job, t: Traced) {
-        self.evals += t.evals;
         if t.evals >= self.shares.probe(&job) {
+            self.evals += t.evals;
             self.spent.push((item, job, t));
         } else {
-            self.take(&Traced { evals: 0, ..t });
+            self.take(&t);
         }
     }
 
@@ -1025,9 +1022,8 @@ impl Lines3<'_> {
 
     /// The second pass of the budget: the jobs that spent their share are traced again
     /// with an equal part of what is left (if that is more), and their items replaced;
-    /// the sampling error and the values beyond the extent are recorded. Returns the
-    /// evaluations made in both passes.
-    fn settle(&self, mut b: Budget, items: &mut Items) -> usize {
+    /// returns what both passes found.
+    fn settle(&self, mut b: Budget, items: &mut Items) -> Traced {
         use rayon::prelude::*;
         if !b.spent.is_empty() {
             let left = b.shares.total.saturating_sub(b.evals);
@@ -1055,14 +1051,11 @@ impl Lines3<'_> {
             }
             items.replace_points(replaced);
         }
-        let mut max_dev = self.max_dev.lock().unwrap_or_else(|e| e.into_inner());
-        *max_dev = max_dev.max(b.dev);
-        if let Some((lo, hi)) = b.beyond {
-            let mut e = self.beyond.lock().unwrap_or_else(|e| e.into_inner());
-            let (l0, h0) = e.unwrap_or(self.y_extent);
-            *e = Some((l0.min(lo), h0.max(hi)));
+        Traced {
+            evals: b.evals,
+            dev: b.dev,
+            beyond: b.beyond,
         }
-        b.evals
     }
 
     /// Adds line `k` of family `f` to `items` as a curve; returns its number.
@@ -1077,7 +1070,7 @@ impl Lines3<'_> {
     }
 
     /// Whole lines of one family, front to back, each anchored to the one before.
-    fn single(&self, f: Family) -> (Items, usize) {
+    fn single(&self, f: Family) -> (Items, Traced) {
         use rayon::prelude::*;
         let n_along = self.positions(f.other()).len();
         let (t0, t1) = if self.proj.points_ascending(f) {
@@ -1103,12 +1096,12 @@ impl Lines3<'_> {
             budget.record(items.len(), (f, k, t0, t1), t);
             items.push(&pts, before.as_slice(), c);
         }
-        let evals = self.settle(budget, &mut items);
-        (items, evals)
+        let traced = self.settle(budget, &mut items);
+        (items, traced)
     }
 
     /// The wireframe order (see the module doc), over every lattice line.
-    fn wireframe(&self) -> (Items, usize) {
+    fn wireframe(&self) -> (Items, Traced) {
         use rayon::prelude::*;
         let p = self.proj.primary();
         let s = p.other();
@@ -1187,8 +1180,8 @@ impl Lines3<'_> {
                 items.push(&pts, anchors, c);
             }
         }
-        let evals = self.settle(budget, &mut items);
-        (items, evals)
+        let traced = self.settle(budget, &mut items);
+        (items, traced)
     }
 }
 

@@ -723,30 +723,24 @@ fn check(truth: &Truth, curves: &[TrueCurve], drawing: &Drawing, lines: Lines) -
         f.missing_mm += out.missing_mm;
         f.worst_missing = f.worst_missing.max(out.worst_missing);
     }
+    // The worst of `measure` across the contour, for at most 120 points spread over a list
+    // sorted worst along first.
+    type Flagged = (f64, DVec2, DVec3);
+    let worst = |list: &[Flagged], measure: &(dyn Fn(DVec3) -> Option<f64> + Sync)| {
+        let stride = list.len().div_ceil(120).max(1);
+        list.par_iter()
+            .step_by(stride)
+            .map(|&(_, p, w)| (measure(w).unwrap_or(f64::INFINITY), (p, w)))
+            .reduce(
+                || (0.0, (DVec2::ZERO, DVec3::ZERO)),
+                |a, b| if b.0 > a.0 { b } else { a },
+            )
+    };
     f.wrong.sort_by(|a, b| b.0.total_cmp(&a.0));
-    // Depth across the contour, for at most 120 wrongly drawn points spread over the list.
-    let stride = f.wrong.len().div_ceil(120).max(1);
-    (f.hidden_depth_max, f.hidden_depth_at) = f
-        .wrong
-        .par_iter()
-        .step_by(stride)
-        .map(|&(_, p, w)| (truth.clearance(w, m).unwrap_or(f64::INFINITY), (p, w)))
-        .reduce(
-            || (0.0, (DVec2::ZERO, DVec3::ZERO)),
-            |a, b| if b.0 > a.0 { b } else { a },
-        );
+    (f.hidden_depth_max, f.hidden_depth_at) = worst(&f.wrong, &|w| truth.clearance(w, m));
     f.missing.sort_by(|a, b| b.0.total_cmp(&a.0));
-    // The mirror across the contour, for at most 120 left-out points spread over the list.
-    let stride = f.missing.len().div_ceil(120).max(1);
-    (f.left_out_depth_max, f.left_out_depth_at) = f
-        .missing
-        .par_iter()
-        .step_by(stride)
-        .map(|&(_, p, w)| (truth.obstruction(w, m).unwrap_or(f64::INFINITY), (p, w)))
-        .reduce(
-            || (0.0, (DVec2::ZERO, DVec3::ZERO)),
-            |a, b| if b.0 > a.0 { b } else { a },
-        );
+    // The mirror across the contour.
+    (f.left_out_depth_max, f.left_out_depth_at) = worst(&f.missing, &|w| truth.obstruction(w, m));
     f
 }
 
