@@ -22,10 +22,13 @@
 //! curve, with the curve hugging the straight line to that zero, the end belongs at the
 //! zero. [`Facing::fix`] applies both rules at the ends of every drawn run: it cuts a run
 //! that overshoots a zero back to it (the end on the curve, or on the drawn chord where the
-//! curve leaves the page between sparse samples). A run
-//! that stops short of a zero is left alone: from the curve alone a fold cannot be told
-//! from something in front that hides the rest. Derivatives are central differences of
-//! f; the zero is found by bisection on the curve's parameter.
+//! curve leaves the page between sparse samples). A run that stops short of a zero is
+//! carried on to it only within its *reach*, which the engine reports
+//! ([`crate::horizon::PieceBuf::reach`]): as far as the line stays within
+//! [`crate::horizon::SHALLOW_TOLERANCES`] tolerances behind the silhouette. From the curve
+//! alone a fold cannot be told from something in front that hides the rest; a stretch
+//! that shallow is drawn within the tolerance either way. Derivatives are central
+//! differences of f; the zero is found by bisection on the curve's parameter.
 
 use glam::DVec2;
 
@@ -47,6 +50,11 @@ pub const MAX_TRIM_MM: f64 = 8.0;
 /// Page distance, mm, beyond a run's end at which its curve is probed to tell an end
 /// where the engine hid the rest from an end of the curve itself.
 const PROBE_MM: f64 = 1e-3;
+
+/// How many times a carried-on end's curve is halved at most to follow it within the
+/// tolerance ([`Facing::follow`]): 2⁸ chords, for a stretch no longer than a few
+/// millimetres.
+const FOLLOW_DEPTH: u32 = 8;
 
 /// Bisection stops when the bracket is this short on the page, mm.
 const BISECT_MM: f64 = 1e-5;
@@ -212,14 +220,24 @@ impl<'a> Facing<'a> {
     }
 
     /// Moves the ends of every seen run onto the zeros of the facing (see the module
-    /// doc). Runs left shorter than `min_len` mm are dropped.
-    pub fn fix(&self, paths: &mut Vec<Path>, min_len: f64) {
+    /// doc), carrying an end on no farther than the page X its `reach` gives (one pair a
+    /// path: for its first and its last point, see [`crate::horizon::PieceBuf::reach`]).
+    /// An end carried on follows its curve to within `tolerance` mm; runs left shorter than
+    /// `tolerance` are dropped.
+    ///
+    /// # Panics
+    /// If `reach` does not have one pair a path.
+    pub fn fix(&self, paths: &mut Vec<Path>, reach: &[[f64; 2]], tolerance: f64) {
         use rayon::prelude::*;
-        paths.par_iter_mut().for_each(|p| self.fix_path(p));
-        paths.retain(|p| p.points.len() >= 2 && crate::scene::length(&p.points) >= min_len);
+        assert_eq!(paths.len(), reach.len(), "one reach a path");
+        paths
+            .par_iter_mut()
+            .zip(reach)
+            .for_each(|(p, &r)| self.fix_path(p, r, tolerance));
+        paths.retain(|p| p.points.len() >= 2 && crate::scene::length(&p.points) >= tolerance);
     }
 
-    fn fix_path(&self, path: &mut Path) {
+    fn fix_path(&self, path: &mut Path, reach: [f64; 2], tol: f64) {
         let Some(s) = Self::sign(path.kind) else {
             return;
         };
@@ -228,7 +246,7 @@ impl<'a> Facing<'a> {
         }
         let (family, at) = (path.family, path.at);
         // The tail, then the head (on the reversed path).
-        for _ in 0..2 {
+        for limit in [reach[1], reach[0]] {
             let Some(ts) = path
                 .points
                 .iter()
@@ -237,13 +255,14 @@ impl<'a> Facing<'a> {
             else {
                 return;
             };
-            self.fix_tail(path, &ts, s);
+            self.fix_tail(path, &ts, s, (limit, tol));
             path.points.reverse();
         }
     }
 
-    /// Fixes the last end of `path`, whose points have parameters `ts`.
-    fn fix_tail(&self, path: &mut Path, ts: &[f64], s: f64) {
+    /// Fixes the last end of `path`, whose points have parameters `ts`, carrying it on no
+    /// farther than page X `limit` and following its curve to within `tol` mm.
+    fn fix_tail(&self, path: &mut Path, ts: &[f64], s: f64, (limit, tol): (f64, f64)) {
         let (family, at) = (path.family, path.at);
         let n = ts.len();
         if n < 2 || ts[n - 1] == ts[n - 2] {
@@ -286,9 +305,63 @@ impl<'a> Facing<'a> {
             // underside seen over an edge of the domain is labelled seen from above when
             // nothing lies in front of it); keep it.
         }
-        // Nothing to do: the end faces the right way. Ends that stop short of a zero are
-        // left alone: the engine hid what follows, and whether that is the fold or
-        // something in front cannot be told from the curve alone.
+        if v_end > FACING_EPS {
+            self.carry_on(path, ts, s, (limit, tol));
+        }
+    }
+
+    /// Carries the last end of `path` on to the first zero of the facing ahead, if one lies
+    /// within page X `limit`: the line goes on behind the silhouette there, but so
+    /// shallowly (the engine's reach) that it is the fold that hides it, or something in
+    /// front within the tolerance of it. (From the curve alone the two cannot be told
+    /// apart: a run cut by a line in front, its zero just behind, would be drawn on.)
+    fn carry_on(&self, path: &mut Path, ts: &[f64], s: f64, (limit, tol): (f64, f64)) {
+        let (family, at) = (path.family, path.at);
+        let n = ts.len();
+        let (end, end_pt) = (ts[n - 1], path.points[n - 1]);
+        let Some(t_lim) = self.param(family, at, DVec2::new(limit, end_pt.y)) else {
+            return;
+        };
+        if (t_lim - end) * (end - ts[n - 2]) <= 0.0 {
+            return;
+        }
+        // Only if the limit lies past the fold (a NaN facing, f undefined there, does not).
+        let past = (s * self.facing_at(family, at, t_lim)).partial_cmp(&-FACING_EPS);
+        if past != Some(std::cmp::Ordering::Less) {
+            return;
+        }
+        let t0 = self.zero(family, at, s, end, t_lim);
+        let q = self.page(family, at, t0);
+        let ahead = (q.x - end_pt.x) * (limit - end_pt.x) > 0.0;
+        if q.is_finite() && self.on_page(q) && ahead && (q.x - limit) * (q.x - end_pt.x) <= 0.0 {
+            self.follow(path, (family, at), (end, end_pt), (t0, q), tol, 0);
+        }
+    }
+
+    /// Appends the curve from parameter `t0` (page point `p0`, already in `path`) to `t1`
+    /// (`p1`): `p1`, after as many points between as keep each chord within `tol` of the
+    /// curve at its middle, halving at most [`FOLLOW_DEPTH`] times. A point between that is
+    /// undefined or off the page ends the halving there.
+    fn follow(
+        &self,
+        path: &mut Path,
+        curve: (Family, f64),
+        (t0, p0): (f64, DVec2),
+        (t1, p1): (f64, DVec2),
+        tol: f64,
+        depth: u32,
+    ) {
+        if depth < FOLLOW_DEPTH {
+            let tm = 0.5 * (t0 + t1);
+            let pm = self.page(curve.0, curve.1, tm);
+            let off = crate::grid::distance_to_segment(pm, p0, p1);
+            if pm.is_finite() && self.on_page(pm) && off > tol {
+                self.follow(path, curve, (t0, p0), (tm, pm), tol, depth + 1);
+                self.follow(path, curve, (tm, pm), (t1, p1), tol, depth + 1);
+                return;
+            }
+        }
+        path.points.push(p1);
     }
 }
 
@@ -360,6 +433,58 @@ mod tests {
         }
     }
 
+    /// A reach for each path that carries neither end on.
+    fn stay(paths: &[Path]) -> Vec<[f64; 2]> {
+        paths
+            .iter()
+            .map(|p| [p.points[0].x, p.points[p.points.len() - 1].x])
+            .collect()
+    }
+
+    #[test]
+    fn a_run_that_stops_short_of_a_fold_is_carried_on_to_it_within_its_reach() {
+        let e = Expression::parse("-(x^2)").unwrap();
+        let f = facing(&e, (60.0, 30.0));
+        let t0 = f.zero(Family::X, 0.0, 1.0, -3.0, 3.0);
+        let fold = f.page(Family::X, 0.0, t0);
+        let short = || {
+            vec![run(
+                &f,
+                (0..=10).map(|k| -2.0 + (t0 - 0.05 + 2.0) * k as f64 / 10.0),
+            )]
+        };
+        let ends = |p: &Path| (p.points[0], *p.points.last().unwrap());
+        // Reach past the fold: the end goes on to it, the start stays.
+        let mut paths = short();
+        let (start, end) = ends(&paths[0]);
+        let beyond = f.page(Family::X, 0.0, t0 + 0.05).x;
+        f.fix(&mut paths, &[[start.x, beyond]], 0.01);
+        let (s2, e2) = ends(&paths[0]);
+        assert_eq!(s2, start);
+        assert!(e2.distance(fold) < 1e-3, "end {e2:?}, fold {fold:?}");
+        // What was added follows the curve: on it, each chord within 0.01 mm at its middle.
+        let added = &paths[0].points[10..];
+        assert!(added.len() >= 2, "{added:?}");
+        for w in added.windows(2) {
+            let t = |p: DVec2| f.param(Family::X, 0.0, p).unwrap();
+            let mid = f.page(Family::X, 0.0, 0.5 * (t(w[0]) + t(w[1])));
+            assert!(crate::grid::distance_to_segment(mid, w[0], w[1]) <= 0.01);
+            assert!(w[1].distance(f.page(Family::X, 0.0, t(w[1]))) < 1e-9);
+        }
+        // Reach short of the fold: left alone.
+        let mut paths = short();
+        let before = paths[0].points.clone();
+        let halfway = 0.5 * (end.x + fold.x);
+        f.fix(&mut paths, &[[start.x, halfway]], 0.01);
+        assert_eq!(paths[0].points, before);
+        // The same run drawn the other way: its head is carried on.
+        let mut paths = short();
+        paths[0].points.reverse();
+        f.fix(&mut paths, &[[beyond, start.x]], 0.01);
+        assert!(paths[0].points[0].distance(fold) < 1e-3);
+        assert_eq!(*paths[0].points.last().unwrap(), start);
+    }
+
     #[test]
     fn a_run_drawn_past_a_fold_is_cut_back_to_it() {
         let e = Expression::parse("-(x^2)").unwrap();
@@ -370,7 +495,8 @@ mod tests {
             &f,
             (0..=20).map(|k| -2.0 + (t0 + 0.3 + 2.0) * k as f64 / 20.0),
         )];
-        f.fix(&mut paths, 0.01);
+        let reach = stay(&paths);
+        f.fix(&mut paths, &reach, 0.01);
         let end = *paths[0].points.last().unwrap();
         assert!(
             end.distance(f.page(Family::X, 0.0, t0)) < 1e-3,
@@ -382,7 +508,8 @@ mod tests {
             .collect();
         let mut paths = vec![run(&f, short.iter().copied())];
         let before = paths[0].points.clone();
-        f.fix(&mut paths, 0.01);
+        let reach = stay(&paths);
+        f.fix(&mut paths, &reach, 0.01);
         assert_eq!(paths[0].points, before);
     }
 
@@ -398,7 +525,8 @@ mod tests {
             (0..=10).map(|k| t0 - 0.2 + (3.0 - t0 + 0.2) * k as f64 / 10.0),
         )];
         let before = paths[0].points.clone();
-        f.fix(&mut paths, 0.01);
+        let reach = stay(&paths);
+        f.fix(&mut paths, &reach, 0.01);
         assert_eq!(paths[0].points, before);
     }
 }

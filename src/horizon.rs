@@ -257,7 +257,28 @@ pub struct PieceBuf {
     pub starts: Vec<usize>,
     /// What each piece is.
     pub kinds: Vec<Kind>,
+    /// For each piece, the page X to which its first and its last point could be carried
+    /// on along its line while the line stays *shallow*: hidden, but never deeper inside
+    /// the silhouette than the engine's shallow depth ([`Horizon::set_shallow`]). Equal to
+    /// the point's own X where nothing shallow follows (the line ends there, or goes
+    /// deep at once). A line that ends tangent to a fold of the surface goes behind it
+    /// shallowly, so this is how far its true end can lie (see [`crate::contour`]).
+    pub reach: Vec<[f64; 2]>,
+    /// The same for the line's own first and last point, whether or not a piece starts or
+    /// ends there: how far from each the line goes on unseen and shallow (the point's X if
+    /// it is seen or deep there), from the last call of [`Horizon::process_into`]. A
+    /// caller that cuts one curve into several lines joins these across the cuts.
+    pub line_reach: [f64; 2],
+    /// The same for the run being swept (in increasing X): from its start, from its end.
+    run_reach: [f64; 2],
 }
+
+/// How deep a hidden stretch may lie inside the silhouette and still be *shallow* (see
+/// [`PieceBuf::reach`]), by default ([`Horizon::set_shallow`]), in visibility tolerances,
+/// measured perpendicular to the bound: the error of the line's chords plus that of the
+/// chords that make the silhouette, each at most one tolerance where sampling is adaptive
+/// and the silhouette resolved.
+pub const SHALLOW_TOLERANCES: f64 = 2.0;
 
 /// What a piece of a line is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -276,6 +297,7 @@ impl PieceBuf {
         self.points.clear();
         self.starts.clear();
         self.kinds.clear();
+        self.reach.clear();
     }
 
     /// The pieces, each at least two points.
@@ -301,11 +323,16 @@ impl PieceBuf {
         if first + 1 == self.starts.len() {
             // One piece, the usual case: no bookkeeping.
             self.points[base..].reverse();
+            self.reach[first].reverse();
             return;
         }
         let lens: Vec<usize> = self.pieces().skip(first).map(|p| p.len()).collect();
         self.points[base..].reverse();
         self.kinds[first..].reverse();
+        self.reach[first..].reverse();
+        for r in &mut self.reach[first..] {
+            r.reverse();
+        }
         self.starts.truncate(first);
         let mut at = base;
         for len in lens.into_iter().rev() {
@@ -326,16 +353,46 @@ struct Pieces<'a> {
     last_inner: bool,
     /// The kind of the current piece.
     kind: Kind,
+    /// The reach of the current piece's start (see [`PieceBuf::reach`]).
+    head: f64,
+    /// Where the first deep stretch after the current piece starts, once the sweep has
+    /// come to it.
+    ahead: Option<f64>,
+    /// The page X of the end of the last deep stretch or kept piece, or of the run's start:
+    /// how far back a piece that starts now reaches.
+    back: f64,
+    /// The page X where the run ends.
+    run_end: f64,
+    /// The page X where the first deep stretch or seen stretch starts.
+    first: Option<f64>,
 }
 
 impl<'a> Pieces<'a> {
-    fn new(buf: &'a mut PieceBuf) -> Self {
+    /// Collects the pieces of a run from page X `start` to `end` (increasing) into `buf`.
+    fn new(buf: &'a mut PieceBuf, start: f64, end: f64) -> Self {
         Pieces {
             buf,
             cur: None,
             significant: false,
             last_inner: false,
             kind: Kind::Visible,
+            head: start,
+            ahead: None,
+            back: start,
+            run_end: end,
+            first: None,
+        }
+    }
+
+    /// Notes that the line lies deeper than shallow (see [`PieceBuf::reach`]) over page X
+    /// `[s, e]`, which comes after every stretch added so far.
+    fn deep(&mut self, (s, e): (f64, f64)) {
+        self.first.get_or_insert(s);
+        if self.cur.is_some() && self.ahead.is_none() {
+            self.ahead = Some(s);
+        }
+        if e > self.back {
+            self.back = e;
         }
     }
 
@@ -346,6 +403,7 @@ impl<'a> Pieces<'a> {
         if a == b {
             return;
         }
+        self.first.get_or_insert(a.x);
         if self.cur.is_some()
             && self.kind == kind
             && self
@@ -357,10 +415,13 @@ impl<'a> Pieces<'a> {
             if self.last_inner {
                 self.buf.points.pop();
             }
+            self.ahead = None;
         } else {
-            self.close();
+            self.close(a.x);
             self.cur = Some(self.buf.points.len());
             self.kind = kind;
+            self.head = if self.back < a.x { self.back } else { a.x };
+            self.ahead = None;
             self.buf.points.push(a);
         }
         self.buf.points.push(b);
@@ -368,11 +429,20 @@ impl<'a> Pieces<'a> {
         self.significant |= significant;
     }
 
-    fn close(&mut self) {
+    /// Ends the current piece; `next`: the page X where whatever follows it starts.
+    fn close(&mut self, next: f64) {
         if let Some(start) = self.cur.take() {
             if self.buf.points.len() - start >= 2 && self.significant {
+                let end = self.buf.points[self.buf.points.len() - 1].x;
+                let tail = self.ahead.unwrap_or(next);
                 self.buf.starts.push(start);
                 self.buf.kinds.push(self.kind);
+                self.buf
+                    .reach
+                    .push([self.head, if tail > end { tail } else { end }]);
+                if end > self.back {
+                    self.back = end;
+                }
             } else {
                 self.buf.points.truncate(start);
             }
@@ -383,7 +453,8 @@ impl<'a> Pieces<'a> {
 
 impl Drop for Pieces<'_> {
     fn drop(&mut self) {
-        self.close();
+        self.close(self.run_end);
+        self.buf.run_reach = [self.first.unwrap_or(self.run_end), self.back];
     }
 }
 
@@ -392,6 +463,8 @@ impl Drop for Pieces<'_> {
 pub struct Horizon {
     /// Visibility tolerance in page millimetres (see the module doc).
     tolerance: f64,
+    /// How deep, page mm, a hidden stretch is still shallow ([`PieceBuf::reach`]).
+    shallow: f64,
     /// Slabs before the cursor, in increasing X.
     left: Vec<Rec>,
     /// Slabs after the cursor, in decreasing X (the next one is `last()`).
@@ -418,6 +491,8 @@ struct Scratch {
     hidden: Vec<(f64, f64)>,
     /// Parts of the current interval within the tolerance of a band.
     grown: Vec<(f64, f64)>,
+    /// Parts of the current interval deeper inside a band than shallow.
+    deep: Vec<(f64, f64)>,
     /// The line being processed, without repeated points.
     line: Vec<DVec2>,
     /// A right-to-left run, reversed.
@@ -445,6 +520,7 @@ impl Horizon {
         );
         Horizon {
             tolerance,
+            shallow: SHALLOW_TOLERANCES * tolerance,
             left: Vec::new(),
             right: Vec::new(),
             peak: 0,
@@ -456,6 +532,21 @@ impl Horizon {
     /// The visibility tolerance, page millimetres.
     pub fn tolerance(&self) -> f64 {
         self.tolerance
+    }
+
+    /// Sets how deep, page mm, a hidden stretch may lie inside the silhouette and still be
+    /// shallow ([`PieceBuf::reach`]); [`SHALLOW_TOLERANCES`] tolerances unless set. Where
+    /// the silhouette is known to be off by more than the tolerance, a caller sets the
+    /// line's error plus that.
+    ///
+    /// # Panics
+    /// If `depth` is negative or not finite.
+    pub fn set_shallow(&mut self, depth: f64) {
+        assert!(
+            depth.is_finite() && depth >= 0.0,
+            "shallow depth must be finite, >= 0"
+        );
+        self.shallow = depth;
     }
 
     /// How many band records the silhouette holds now (one per band per slab).
@@ -550,6 +641,7 @@ impl Horizon {
         let mut pts = std::mem::take(&mut self.scratch.line);
         let mut rev = std::mem::take(&mut self.scratch.rev);
         let first_of_call = out.starts.len();
+        let mut line_reach: Option<[f64; 2]> = None;
         let mut i = 0;
         while i < line.len() {
             // One part between breaks, without repeated points.
@@ -580,15 +672,20 @@ impl Horizon {
                         rev.extend(run.iter().rev());
                         self.merge_monotone(&rev, anchors, out, hidden.as_deref_mut());
                         out.reverse_from(before);
+                        out.run_reach.reverse();
                         if let Some(h) = hidden.as_deref_mut() {
                             h.reverse_from(hidden_before);
                         }
                     }
                     std::cmp::Ordering::Equal => {
                         let q = anchors.iter().find_map(|a| anchor_value(a.0, run[0].x));
-                        self.merge_vertical(run, q, out, hidden.as_deref_mut())
+                        self.merge_vertical(run, q, out, hidden.as_deref_mut());
+                        out.run_reach = [run[0].x; 2];
                     }
                 }
+                // From the line's first point: the first run's; from its last: the last's.
+                let first_reach = line_reach.map_or(out.run_reach[0], |r| r[0]);
+                line_reach = Some([first_reach, out.run_reach[1]]);
                 // Runs of one part share their end points: join pieces that meet there.
                 if before > first_of_call && before < out.starts.len() {
                     let s0 = out.starts[before];
@@ -598,6 +695,7 @@ impl Horizon {
                         out.points.remove(s0);
                         out.starts.remove(before);
                         out.kinds.remove(before);
+                        out.reach[before - 1][1] = out.reach.remove(before)[1];
                         for st in &mut out.starts[before..] {
                             *st -= 1;
                         }
@@ -608,6 +706,8 @@ impl Horizon {
         }
         self.scratch.line = pts;
         self.scratch.rev = rev;
+        let own = |p: Option<&DVec2>| p.map_or(f64::NAN, |p| p.x);
+        out.line_reach = line_reach.unwrap_or([own(line.first()), own(line.last())]);
         self.peak = self.peak.max(self.breakpoints());
     }
 
@@ -638,8 +738,8 @@ impl Horizon {
         let b = line[line.len() - 1].x;
         self.seek(a);
         let tol = self.tolerance;
-        let mut pieces = Pieces::new(out);
-        let mut hidden_pieces = hidden_out.map(Pieces::new);
+        let mut pieces = Pieces::new(out, a, b);
+        let mut hidden_pieces = hidden_out.map(|h| Pieces::new(h, a, b));
         // Borrowed field by field, so the scratch buffers need not be moved out and back.
         let Horizon {
             left,
@@ -654,9 +754,11 @@ impl Horizon {
             bands,
             hidden,
             grown,
+            deep,
             emit,
             ..
         } = sc;
+        let depth = self.shallow;
         emit.open = false;
 
         // The sweep starts at the start of the slab that holds `a`, so that a slab split
@@ -797,6 +899,9 @@ impl Horizon {
                 // changes nothing, beyond it it is a band of its own (the general path).
                 let q_in = anchor_here && within(seg_at(anchor, k, u), seg_at(anchor, k, v));
                 if (q_in || !anchor_here) && within(pu, pv) {
+                    if let Some(iv) = deeper_than(r, depth, (u, v, pu, pv), (lu, lv, hu, hv)) {
+                        pieces.deep(iv);
+                    }
                     emit.push(u, v, &[old_band(0)], &inputs, left);
                     u = v;
                     continue;
@@ -889,6 +994,7 @@ impl Horizon {
                 (&mut pieces, hidden_pieces.as_mut()),
                 hidden,
                 grown,
+                (deep, depth),
             );
 
             if splits.len() > 1 {
@@ -1051,8 +1157,8 @@ impl Horizon {
         union_intervals(&mut cover);
 
         let expanded: Vec<(f64, f64)> = cover.iter().map(|&(l, h)| (l - tol, h + tol)).collect();
-        let mut pieces = Pieces::new(out);
-        let mut hidden_pieces = hidden_out.map(Pieces::new);
+        let mut pieces = Pieces::new(out, c, c);
+        let mut hidden_pieces = hidden_out.map(|h| Pieces::new(h, c, c));
         let lowest = cover.iter().map(|c| c.1).fold(f64::NEG_INFINITY, f64::max);
         let (mut hlo, mut hhi) = (points[0].y, points[0].y);
         for w in points.windows(2) {
@@ -1120,6 +1226,7 @@ fn visible_in(
     (pieces, hidden_pieces): (&mut Pieces, Option<&mut Pieces>),
     hidden: &mut Vec<(f64, f64)>,
     grown: &mut Vec<(f64, f64)>,
+    (deep, depth): (&mut Vec<(f64, f64)>, f64),
 ) {
     let at = |x: f64| DVec2::new(x, lerp(u, v, pu, pv, x));
     if group.is_empty() {
@@ -1129,10 +1236,14 @@ fn visible_in(
     // Exactly hidden: inside some band, bounds included.
     hidden.clear();
     grown.clear();
+    deep.clear();
     for (r, &(le, he)) in group.iter().zip(ends) {
         let (lu, lv, hu, hv) = (le.u, le.v, he.u, he.v);
         if let Some(iv) = inside(u, v, pu - hu, pv - hv, lu - pu, lv - pv) {
             hidden.push(iv);
+            if let Some(d) = deeper_than(r, depth, (u, v, pu, pv), (lu, lv, hu, hv)) {
+                deep.push(d);
+            }
         }
         // Grown by the tolerance, perpendicular to each bound.
         let (el, eh) = grow_by(r, tol, pe.n, (le.n, he.n));
@@ -1142,8 +1253,15 @@ fn visible_in(
     }
     union_intervals(hidden);
     union_intervals(grown);
+    union_intervals(deep);
+    // Deep stretches lie inside hidden ones, so each comes wholly before or after a seen
+    // stretch: told to `pieces` in order along the line.
+    let mut deep_iter = deep.iter().copied().peekable();
     let mut s = u;
     for &(hs, he) in hidden.iter().chain(std::iter::once(&(v, v))) {
+        while let Some(d) = deep_iter.next_if(|d| d.0 < s) {
+            pieces.deep(d);
+        }
         if hs > s {
             // A visible stretch [s, hs]: significant if it leaves the grown bands; the
             // underside if it is below every band (page Y grows downward).
@@ -1172,6 +1290,7 @@ fn visible_in(
         }
         s = s.max(he);
     }
+    deep_iter.for_each(|d| pieces.deep(d));
     if let Some(hp) = hidden_pieces {
         // Hidden stretches, drawn only if somewhere deeper inside than the tolerance, so a
         // line lying on the silhouette is not drawn again as hidden.
@@ -1195,6 +1314,41 @@ fn visible_in(
             }
         }
     }
+}
+
+/// Where the line segment `(u, v, pu, pv)` lies inside band `r` (bounds `(lu, lv, hu, hv)`
+/// over `[u, v]`) deeper than `depth` mm, perpendicular to either bound; `None` where it
+/// nowhere does over a stretch of positive length.
+#[inline]
+fn deeper_than(
+    r: &Rec,
+    depth: f64,
+    (u, v, pu, pv): (f64, f64, f64, f64),
+    (lu, lv, hu, hv): (f64, f64, f64, f64),
+) -> Option<(f64, f64)> {
+    let w = r.x1 - r.x0;
+    let (sl, sh) = ((r.lo1 - r.lo0) / w, (r.hi1 - r.hi0) / w);
+    // Deep at both ends, the common case inside a dense wireframe, is deep all over (the
+    // points deep in a band form an interval): told by squares, without roots.
+    let (d2l, d2h) = (
+        depth * depth * (1.0 + sl * sl),
+        depth * depth * (1.0 + sh * sh),
+    );
+    let (au, av, bu, bv) = (pu - lu, pv - lv, hu - pu, hv - pv);
+    let positive = au > 0.0 && av > 0.0 && bu > 0.0 && bv > 0.0;
+    if positive && au * au > d2l && av * av > d2l && bu * bu > d2h && bv * bv > d2h {
+        return Some((u, v));
+    }
+    let (dl, dh) = (depth * secant(sl), depth * secant(sh));
+    inside(
+        u,
+        v,
+        pu - (hu - dh),
+        pv - (hv - dh),
+        (lu + dl) - pu,
+        (lv + dl) - pv,
+    )
+    .filter(|&(s, e)| e > s)
 }
 
 /// How far, vertically, the lower and the upper bound of `r` are grown (or shrunk) for
@@ -1645,6 +1799,41 @@ mod tests {
             run(&mut h, &[(0.0, 3.0), (5.0, 1.0), (10.0, 3.0)], None),
             vec![vec![(0.0, 3.0), (2.5, 2.0)], vec![(7.5, 2.0), (10.0, 3.0)]]
         );
+    }
+
+    /// The reach of each piece of `line`, processed against `h` (no anchor).
+    fn reach_of(h: &mut Horizon, line: &[(f64, f64)]) -> Vec<[f64; 2]> {
+        let mut buf = PieceBuf::default();
+        h.process_into(&pl(line), &[], &mut buf, None);
+        assert_eq!(buf.reach.len(), buf.starts.len());
+        buf.reach
+    }
+
+    #[test]
+    fn a_piece_reaches_as_far_as_the_line_stays_shallow() {
+        // Into the band 0..2 at x = 5, depth (x − 5)/5: deeper than 2 × 0.01 from x = 5.1.
+        let reach = reach_of(&mut band_0_2(), &[(0.0, -1.0), (10.0, 1.0)]);
+        assert_eq!(reach.len(), 1);
+        assert_eq!(reach[0][0], 0.0);
+        assert!((reach[0][1] - 5.1).abs() < 1e-9, "{reach:?}");
+        // Drawn the other way, the same stretch is ahead of its first point.
+        let reach = reach_of(&mut band_0_2(), &[(10.0, 1.0), (0.0, -1.0)]);
+        assert!(
+            (reach[0][0] - 5.1).abs() < 1e-9 && reach[0][1] == 0.0,
+            "{reach:?}"
+        );
+        // In and out again, never deeper than 0.015: each piece reaches to the other.
+        let reach = reach_of(&mut band_0_2(), &[(0.0, -1.0), (5.0, 0.015), (10.0, -1.0)]);
+        assert_eq!(reach.len(), 2, "{reach:?}");
+        let (end0, start1) = (5.0 * (1.0 / 1.015), 10.0 - 5.0 * (1.0 / 1.015));
+        assert!((reach[0][1] - start1).abs() < 1e-9, "{reach:?}");
+        assert!((reach[1][0] - end0).abs() < 1e-9, "{reach:?}");
+        // Straight in, deep at once: no reach.
+        let reach = reach_of(&mut band_0_2(), &[(0.0, -1.0), (5.0, -1.0), (5.0001, 1.0)]);
+        assert!(reach[0][1] - 5.0 < 1e-3, "{reach:?}");
+        // A line that stays shallow to its end reaches its end.
+        let reach = reach_of(&mut band_0_2(), &[(0.0, -1.0), (5.0, 0.0), (10.0, 0.01)]);
+        assert_eq!(reach[0][1], 10.0, "{reach:?}");
     }
 
     #[test]

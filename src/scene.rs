@@ -27,7 +27,7 @@ use crate::drawing::{Drawing, Family, Page, Path};
 use crate::error::{num, Error, Result};
 use crate::expr::Expression;
 use crate::grid::{self, Clip, Grid, Refine};
-use crate::horizon::{Anchor, Horizon, PieceBuf, DEFAULT_TOLERANCE_MM, JOIN_MM};
+use crate::horizon::{Anchor, Horizon, Kind, PieceBuf, DEFAULT_TOLERANCE_MM, JOIN_MM};
 use crate::view::{order, Projection, Scaling, View};
 
 /// Which lines are drawn.
@@ -1217,7 +1217,9 @@ pub struct Stats {
 /// Runs of one curve that meet end to end (the pieces of a z-line across strips) become
 /// one path; paths shorter than `tolerance` are dropped.
 pub fn remove_hidden(items: &Items, tolerance: f64) -> (Vec<Path>, Stats) {
-    remove_hidden_with(items, tolerance, false)
+    let shallow = crate::horizon::SHALLOW_TOLERANCES * tolerance;
+    let (paths, _, stats) = remove_hidden_with(items, tolerance, shallow, false);
+    (paths, stats)
 }
 
 /// The anchors of the items, each made when an item first names it and dropped after the
@@ -1301,15 +1303,27 @@ impl<'a> AnchorCache<'a> {
 }
 
 /// [`remove_hidden`], with the hidden runs of drawn lines too if `want_hidden`.
-pub fn remove_hidden_with(items: &Items, tolerance: f64, want_hidden: bool) -> (Vec<Path>, Stats) {
+///
+/// Also returns, for each path, the page X to which its first and last point could be
+/// carried on along its curve over a shallow hidden stretch ([`PieceBuf::reach`]), for
+/// [`fix_fold_ends`]; a hidden stretch is shallow up to `shallow` mm deep (see
+/// [`shallow_depth`]).
+pub fn remove_hidden_with(
+    items: &Items,
+    tolerance: f64,
+    shallow: f64,
+    want_hidden: bool,
+) -> (Vec<Path>, Vec<[f64; 2]>, Stats) {
     assert!(
         items.len() < AnchorCache::GONE as usize,
         "at most {} items",
         AnchorCache::GONE
     );
     let mut engine = Horizon::new(tolerance);
+    engine.set_shallow(shallow);
     let mut anchors = AnchorCache::new(items);
     let mut paths: Vec<Path> = Vec::new();
+    let mut reach: Vec<[f64; 2]> = Vec::new();
     // The index in `paths` of the last path of each curve (by family, then grid index),
     // to join runs that meet.
     let lines = items
@@ -1320,6 +1334,8 @@ pub fn remove_hidden_with(items: &Items, tolerance: f64, want_hidden: bool) -> (
         .unwrap_or(0);
     // Per kind (visible, underside, hidden), family and grid index.
     let mut last: Vec<Vec<usize>> = vec![vec![usize::MAX; lines]; 6];
+    // Per family and grid index.
+    let mut chains: Vec<Vec<Option<Chain>>> = vec![vec![None; lines]; 2];
     let mut stats = Stats::default();
     let mut buf = PieceBuf::default();
     let mut hidden_buf = PieceBuf::default();
@@ -1339,10 +1355,26 @@ pub fn remove_hidden_with(items: &Items, tolerance: f64, want_hidden: bool) -> (
         if !item.draw {
             continue;
         }
-        let visible = buf.pieces().zip(buf.kinds.iter().copied());
-        let hidden = hidden_buf.pieces().zip(hidden_buf.kinds.iter().copied());
-        for (piece, kind) in visible.chain(hidden) {
+        let (Some(&first), Some(&end)) = (item.points.first(), item.points.last()) else {
+            continue;
+        };
+        // The curve's item before this one, if this one continues it: the two share the
+        // lattice point where they meet, bit for bit.
+        let chain = &mut chains[item.family as usize][item.line];
+        let before = chain.filter(|c| c.end == first);
+        let carried = before.and_then(|c| c.open);
+        if let Some(p) = carried {
+            reach[p][1] = buf.line_reach[0];
+        }
+        let mut touched = None;
+        let visible = buf.pieces().zip(buf.kinds.iter().copied()).zip(&buf.reach);
+        let hidden =
+            (hidden_buf.pieces().zip(hidden_buf.kinds.iter().copied())).zip(&hidden_buf.reach);
+        for ((piece, kind), &(mut r)) in visible.chain(hidden) {
             let slot = &mut last[kind as usize * 2 + item.family as usize][item.line];
+            if kind != Kind::Hidden {
+                touched = Some(*slot);
+            }
             if let Some(path) = paths.get_mut(*slot) {
                 if path
                     .points
@@ -1350,10 +1382,18 @@ pub fn remove_hidden_with(items: &Items, tolerance: f64, want_hidden: bool) -> (
                     .is_some_and(|l| l.distance(piece[0]) <= JOIN_MM)
                 {
                     path.points.extend_from_slice(&piece[1..]);
+                    reach[*slot][1] = r[1];
                     continue;
                 }
             }
             *slot = paths.len();
+            if kind != Kind::Hidden {
+                touched = Some(*slot);
+            }
+            if let Some(c) = before.filter(|_| r[0] == first.x) {
+                r[0] = c.trail;
+            }
+            reach.push(r);
             paths.push(Path {
                 family: item.family,
                 at: item.at,
@@ -1361,11 +1401,38 @@ pub fn remove_hidden_with(items: &Items, tolerance: f64, want_hidden: bool) -> (
                 points: piece.to_vec(),
             });
         }
+        let trail = match before {
+            Some(c) if buf.line_reach[1] == first.x => c.trail,
+            _ => buf.line_reach[1],
+        };
+        let open = touched.or(carried).filter(|&p| reach[p][1] == end.x);
+        *chain = Some(Chain { end, trail, open });
     }
-    paths.retain(|p| length(&p.points) >= tolerance);
+    let keep: Vec<bool> = paths
+        .iter()
+        .map(|p| length(&p.points) >= tolerance)
+        .collect();
+    let mut kept = keep.iter();
+    reach.retain(|_| *kept.next().expect("one a path"));
+    let mut kept = keep.iter();
+    paths.retain(|_| *kept.next().expect("one a path"));
     stats.peak_breakpoints = engine.peak_breakpoints();
     (stats.segments_drawn, stats.drawn_length) = drawn(&paths);
-    (paths, stats)
+    (paths, reach, stats)
+}
+
+/// How a curve that is cut into several items (a z-line into its pieces across strips)
+/// goes on unseen but shallow across the cuts: [`PieceBuf::line_reach`] joined, so that
+/// a path's [`PieceBuf::reach`] can run on into the next item and back into the one
+/// before.
+#[derive(Debug, Clone, Copy)]
+struct Chain {
+    /// The last point of the curve's last item.
+    end: DVec2,
+    /// The page X to which the curve stays unseen and shallow back from `end`.
+    trail: f64,
+    /// The path whose last point reaches `end`: carried on into the next item.
+    open: Option<usize>,
 }
 
 /// Segments and length, mm, of the drawn paths.
@@ -1376,9 +1443,15 @@ fn drawn(paths: &[Path]) -> (usize, f64) {
     )
 }
 
-/// Moves the ends of the seen paths onto the folds of the surface ([`Facing::fix`]);
-/// false (nothing done) for a flat surface.
-pub fn fix_fold_ends(scene: &Scene, prepared: &Prepared, paths: &mut Vec<Path>) -> bool {
+/// Moves the ends of the seen paths onto the folds of the surface ([`Facing::fix`]), each
+/// end no farther than its `reach` (from [`remove_hidden_with`]); false (nothing done) for
+/// a flat surface.
+pub fn fix_fold_ends(
+    scene: &Scene,
+    prepared: &Prepared,
+    paths: &mut Vec<Path>,
+    reach: &[[f64; 2]],
+) -> bool {
     let ranges = (scene.x_range, scene.z_range);
     match Facing::new(
         &scene.expression,
@@ -1388,11 +1461,39 @@ pub fn fix_fold_ends(scene: &Scene, prepared: &Prepared, paths: &mut Vec<Path>) 
         scene.page,
     ) {
         Some(f) => {
-            f.fix(paths, scene.tolerance);
+            f.fix(paths, reach, scene.tolerance);
             true
         }
         None => false,
     }
+}
+
+/// The most, page mm, that the silhouette's error counts for in [`shallow_depth`]: two
+/// plotter steps. Beyond it (a surface the occluders cannot resolve, noise) the silhouette
+/// is no guide to where a line truly ends.
+pub const SHALLOW_MAX_MM: f64 = 0.05;
+
+/// How deep, page mm, a hidden stretch may lie behind the silhouette and still be
+/// shallow, so that a line's end can be carried on over it to a fold
+/// ([`crate::horizon::PieceBuf::reach`]): the line's own error (the tolerance) plus twice
+/// the silhouette's (the scene's error estimate, at least the tolerance, at most
+/// [`SHALLOW_MAX_MM`]). Twice, because the estimate is the largest miss found at the
+/// points sampled, not a bound; where a line runs along its fold for long (the bump's
+/// z-lines near x = 1.46 at grid 40), a silhouette off by a little more than the estimate
+/// stops the reach just short of the fold.
+pub fn shallow_depth(scene: &Scene, prepared: &Prepared) -> f64 {
+    let tol = scene.tolerance;
+    let silhouette = if prepared.error_estimate > tol {
+        prepared.error_estimate
+    } else {
+        tol
+    };
+    tol + 2.0
+        * if silhouette < SHALLOW_MAX_MM {
+            silhouette
+        } else {
+            SHALLOW_MAX_MM
+        }
 }
 
 /// Length of a polyline.
@@ -1410,9 +1511,10 @@ pub fn plot_with_stats(scene: &Scene) -> Result<(Drawing, Stats)> {
     let t0 = std::time::Instant::now();
     let prepared = prepare(scene)?;
     let t1 = std::time::Instant::now();
-    let (mut paths, mut stats) =
-        remove_hidden_with(&prepared.items, scene.tolerance, scene.want_hidden);
-    if fix_fold_ends(scene, &prepared, &mut paths) {
+    let shallow = shallow_depth(scene, &prepared);
+    let (mut paths, reach, mut stats) =
+        remove_hidden_with(&prepared.items, scene.tolerance, shallow, scene.want_hidden);
+    if fix_fold_ends(scene, &prepared, &mut paths, &reach) {
         (stats.segments_drawn, stats.drawn_length) = drawn(&paths);
     }
     stats.sample_seconds = (t1 - t0).as_secs_f64();

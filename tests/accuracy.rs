@@ -969,22 +969,46 @@ fn across_contour(i: usize) {
     );
 }
 
+/// The half of the strict check that runs the other way: no truly visible point is
+/// farther than the tolerance from the drawing of its curve. Runs that end tangent to a
+/// fold are carried on to it (`horizon::contour`), so this holds along the line too.
+fn nothing_left_out(i: usize) {
+    let c = case(i);
+    let failed: Vec<&String> = c
+        .findings
+        .iter()
+        .zip(&c.text)
+        .filter(|((_, f), _)| !f.missing.is_empty())
+        .map(|(_, t)| t)
+        .collect();
+    assert!(failed.is_empty(), "{failed:#?}");
+}
+
 #[test]
-#[ignore = "stricter than issue 4 (it measures along the line): nothing is wrongly drawn; runs that stop short of a fold leave points out by up to 0.38 mm along the line, 0.016 mm across the contour"]
+#[ignore = "stricter than issue 4 (it measures along the line): one point drawn 0.098 mm along the line beyond where the surface in front hides it by 0.013 mm across, at the fold it was carried on to; nothing left out"]
 fn gaussian_bump_is_drawn_as_the_true_surface_shows_it() {
     strict(0);
 }
 
 #[test]
-#[ignore = "stricter than issue 4 (it measures along the line): near-grazing edges of the domain: drawn up to 1.27 mm along the line for 0.016 mm across the contour; left out up to 0.14 mm along for 0.008 mm across"]
+#[ignore = "stricter than issue 4 (it measures along the line): near-grazing edges of the domain: drawn up to 1.27 mm along the line for 0.016 mm across the contour; nothing left out"]
 fn wave_is_drawn_as_the_true_surface_shows_it() {
     strict(1);
 }
 
 #[test]
-#[ignore = "stricter than issue 4 (it measures along the line): nothing is wrongly drawn; left out up to 0.056 mm along the line, 0.026 mm across the contour"]
 fn steep_step_is_drawn_as_the_true_surface_shows_it() {
     strict(2);
+}
+
+#[test]
+fn gaussian_bump_leaves_out_nothing_along_the_line() {
+    nothing_left_out(0);
+}
+
+#[test]
+fn wave_leaves_out_nothing_along_the_line() {
+    nothing_left_out(1);
 }
 
 #[test]

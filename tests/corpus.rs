@@ -34,7 +34,7 @@ use std::time::{Duration, Instant};
 
 use horizon::expr::Expression;
 use horizon::grid::Refine;
-use horizon::scene::{prepare, remove_hidden, Items, Scene, DEFAULT_SAMPLING_MM};
+use horizon::scene::{prepare, remove_hidden_with, Items, Scene, DEFAULT_SAMPLING_MM};
 use horizon::view::View;
 use horizon::{Drawing, Lines, Occlusion, Path as DrawnPath};
 use serde_json::Value;
@@ -1564,14 +1564,15 @@ fn compare_case(c: &Case) -> Result<Compared, String> {
     let pieces = common::run_engine(&lines, scene.tolerance);
     common::check_pieces_every(&lines, &pieces, scene.tolerance, REFERENCE_SAMPLES, stride)
         .map_err(|e| format!("against the reference: {}", e.lines().next().unwrap_or("")))?;
-    let (paths, _) = remove_hidden(items, scene.tolerance);
+    let shallow = horizon::scene::shallow_depth(&scene, &prepared);
+    let (paths, reach, _) = remove_hidden_with(items, scene.tolerance, shallow, false);
     if paths != paths_from(items, &pieces, scene.tolerance) {
         return Err("remove_hidden's paths are not the engine's pieces joined".into());
     }
     // The whole pipeline is those paths with their ends moved to the folds
     // (`horizon::contour`): the binary must write exactly that.
     let mut fixed = paths;
-    horizon::scene::fix_fold_ends(&scene, &prepared, &mut fixed);
+    horizon::scene::fix_fold_ends(&scene, &prepared, &mut fixed, &reach);
     let drawing: Drawing = horizon::plot(&scene).map_err(|e| format!("plot fails: {e}"))?;
     if drawing.paths != fixed {
         return Err("plot's paths are not remove_hidden's with the fold ends fixed".into());
