@@ -222,19 +222,19 @@ impl<'a> Facing<'a> {
     /// Moves the ends of every seen run onto the zeros of the facing (see the module
     /// doc), carrying an end on no farther than the page X its `reach` gives (one pair a
     /// path: for its first and its last point, see [`crate::horizon::PieceBuf::reach`]).
-    /// An end carried on follows its curve to within `tolerance` mm; runs left shorter than
-    /// `tolerance` are dropped.
+    /// An end carried on follows its curve to within `follow` mm; runs left shorter than
+    /// `min_len` mm are dropped.
     ///
     /// # Panics
     /// If `reach` does not have one pair a path.
-    pub fn fix(&self, paths: &mut Vec<Path>, reach: &[[f64; 2]], tolerance: f64) {
+    pub fn fix(&self, paths: &mut Vec<Path>, reach: &[[f64; 2]], (follow, min_len): (f64, f64)) {
         use rayon::prelude::*;
         assert_eq!(paths.len(), reach.len(), "one reach a path");
         paths
             .par_iter_mut()
             .zip(reach)
-            .for_each(|(p, &r)| self.fix_path(p, r, tolerance));
-        paths.retain(|p| p.points.len() >= 2 && crate::scene::length(&p.points) >= tolerance);
+            .for_each(|(p, &r)| self.fix_path(p, r, follow));
+        paths.retain(|p| p.points.len() >= 2 && crate::scene::length(&p.points) >= min_len);
     }
 
     fn fix_path(&self, path: &mut Path, reach: [f64; 2], tol: f64) {
@@ -458,7 +458,7 @@ mod tests {
         let mut paths = short();
         let (start, end) = ends(&paths[0]);
         let beyond = f.page(Family::X, 0.0, t0 + 0.05).x;
-        f.fix(&mut paths, &[[start.x, beyond]], 0.01);
+        f.fix(&mut paths, &[[start.x, beyond]], (0.01, 0.01));
         let (s2, e2) = ends(&paths[0]);
         assert_eq!(s2, start);
         assert!(e2.distance(fold) < 1e-3, "end {e2:?}, fold {fold:?}");
@@ -475,12 +475,12 @@ mod tests {
         let mut paths = short();
         let before = paths[0].points.clone();
         let halfway = 0.5 * (end.x + fold.x);
-        f.fix(&mut paths, &[[start.x, halfway]], 0.01);
+        f.fix(&mut paths, &[[start.x, halfway]], (0.01, 0.01));
         assert_eq!(paths[0].points, before);
         // The same run drawn the other way: its head is carried on.
         let mut paths = short();
         paths[0].points.reverse();
-        f.fix(&mut paths, &[[beyond, start.x]], 0.01);
+        f.fix(&mut paths, &[[beyond, start.x]], (0.01, 0.01));
         assert!(paths[0].points[0].distance(fold) < 1e-3);
         assert_eq!(*paths[0].points.last().unwrap(), start);
     }
@@ -496,7 +496,7 @@ mod tests {
             (0..=20).map(|k| -2.0 + (t0 + 0.3 + 2.0) * k as f64 / 20.0),
         )];
         let reach = stay(&paths);
-        f.fix(&mut paths, &reach, 0.01);
+        f.fix(&mut paths, &reach, (0.01, 0.01));
         let end = *paths[0].points.last().unwrap();
         assert!(
             end.distance(f.page(Family::X, 0.0, t0)) < 1e-3,
@@ -509,7 +509,7 @@ mod tests {
         let mut paths = vec![run(&f, short.iter().copied())];
         let before = paths[0].points.clone();
         let reach = stay(&paths);
-        f.fix(&mut paths, &reach, 0.01);
+        f.fix(&mut paths, &reach, (0.01, 0.01));
         assert_eq!(paths[0].points, before);
     }
 
@@ -526,7 +526,7 @@ mod tests {
         )];
         let before = paths[0].points.clone();
         let reach = stay(&paths);
-        f.fix(&mut paths, &reach, 0.01);
+        f.fix(&mut paths, &reach, (0.01, 0.01));
         assert_eq!(paths[0].points, before);
     }
 }

@@ -1461,7 +1461,11 @@ pub fn fix_fold_ends(
         scene.page,
     ) {
         Some(f) => {
-            f.fix(paths, reach, scene.tolerance);
+            // Carried-on ends follow their curve as finely as the lines were sampled (a
+            // flat uniform scene estimates no error: then to the visibility tolerance).
+            let line = line_error(scene, prepared);
+            let follow = if line > 0.0 { line } else { scene.tolerance };
+            f.fix(paths, reach, (follow, scene.tolerance));
             true
         }
         None => false,
@@ -1473,27 +1477,35 @@ pub fn fix_fold_ends(
 /// is no guide to where a line truly ends.
 pub const SHALLOW_MAX_MM: f64 = 0.05;
 
+/// The error of a scene's lines on the page, mm: the sampling tolerance where sampling is
+/// adaptive, else the error estimate (uniform sampling has no tolerance of its own).
+pub fn line_error(scene: &Scene, prepared: &Prepared) -> f64 {
+    match scene.refine {
+        Refine::Adaptive(t) => t,
+        Refine::Uniform(_) => prepared.error_estimate,
+    }
+}
+
 /// How deep, page mm, a hidden stretch may lie behind the silhouette and still be
 /// shallow, so that a line's end can be carried on over it to a fold
-/// ([`crate::horizon::PieceBuf::reach`]): the line's own error (the tolerance) plus twice
-/// the silhouette's (the scene's error estimate, at least the tolerance, at most
+/// ([`crate::horizon::PieceBuf::reach`]): the engine's visibility tolerance (within it
+/// nothing is seen or hidden for sure), plus the line's own error ([`line_error`]), plus
+/// twice the silhouette's (the scene's error estimate, at least the line's error, at most
 /// [`SHALLOW_MAX_MM`]). Twice, because the estimate is the largest miss found at the
-/// points sampled, not a bound; where a line runs along its fold for long (the bump's
-/// z-lines near x = 1.46 at grid 40), a silhouette off by a little more than the estimate
-/// stops the reach just short of the fold.
+/// points sampled, not a bound: where a line runs along its fold for long (the bump's
+/// z-line x = 1.46 at grid 40, whose reference at 0.0015 mm has an estimate of
+/// 0.0082 mm), a silhouette off by a little more than the estimate stops the reach just
+/// short of the fold.
 pub fn shallow_depth(scene: &Scene, prepared: &Prepared) -> f64 {
-    let tol = scene.tolerance;
-    let silhouette = if prepared.error_estimate > tol {
-        prepared.error_estimate
+    let line = line_error(scene, prepared);
+    let estimate = prepared.error_estimate;
+    let silhouette = if estimate > line { estimate } else { line };
+    let silhouette = if silhouette < SHALLOW_MAX_MM {
+        silhouette
     } else {
-        tol
+        SHALLOW_MAX_MM
     };
-    tol + 2.0
-        * if silhouette < SHALLOW_MAX_MM {
-            silhouette
-        } else {
-            SHALLOW_MAX_MM
-        }
+    scene.tolerance + line + 2.0 * silhouette
 }
 
 /// Length of a polyline.
