@@ -19,6 +19,7 @@ pub mod horizon;
 pub mod output;
 pub mod report;
 pub mod scene;
+pub mod stripes;
 pub mod strokes;
 pub mod view;
 

@@ -371,6 +371,16 @@ impl Items {
         }
     }
 
+    /// The points of item `i` alone (cheaper than [`Items::get`]).
+    ///
+    /// # Panics
+    /// If `i` is not below [`Items::len`].
+    #[inline]
+    pub fn points_of(&self, i: usize) -> &[DVec2] {
+        let start = if i == 0 { 0 } else { self.meta[i - 1].end };
+        &self.points[start..self.meta[i].end]
+    }
+
     /// The items in order.
     pub fn iter(&self) -> impl ExactSizeIterator<Item = Item<'_>> + '_ {
         (0..self.len()).map(|i| self.get(i))
@@ -1300,8 +1310,39 @@ impl<'a> AnchorCache<'a> {
     }
 }
 
-/// [`remove_hidden`], with the hidden runs of drawn lines too if `want_hidden`.
+/// [`remove_hidden`], with the hidden runs of drawn lines too if `want_hidden`. A large
+/// scene is cut into vertical stripes of the page, run in parallel ([`crate::stripes`]).
 pub fn remove_hidden_with(items: &Items, tolerance: f64, want_hidden: bool) -> (Vec<Path>, Stats) {
+    // The segments, near enough to choose the stripes (an item without points counts −1).
+    let segments = items.points().len().saturating_sub(items.len());
+    remove_hidden_in_stripes(
+        items,
+        tolerance,
+        want_hidden,
+        crate::stripes::stripe_count(segments),
+    )
+}
+
+/// [`remove_hidden_with`] cut into `stripes` stripes (if the points spread over page X;
+/// 1: one engine). If a cut splits a drawn piece so that one half is dropped (see
+/// [`crate::stripes`]) it runs again as one engine.
+pub fn remove_hidden_in_stripes(
+    items: &Items,
+    tolerance: f64,
+    want_hidden: bool,
+    stripes: usize,
+) -> (Vec<Path>, Stats) {
+    if let Some(lay) = crate::stripes::layout(items, stripes) {
+        if let Ok(done) = crate::stripes::remove_hidden_striped(items, tolerance, want_hidden, &lay)
+        {
+            return done;
+        }
+    }
+    remove_hidden_one(items, tolerance, want_hidden)
+}
+
+/// [`remove_hidden_with`] as one engine, every item in order.
+fn remove_hidden_one(items: &Items, tolerance: f64, want_hidden: bool) -> (Vec<Path>, Stats) {
     assert!(
         items.len() < AnchorCache::GONE as usize,
         "at most {} items",
@@ -1369,7 +1410,7 @@ pub fn remove_hidden_with(items: &Items, tolerance: f64, want_hidden: bool) -> (
 }
 
 /// Segments and length, mm, of the drawn paths.
-fn drawn(paths: &[Path]) -> (usize, f64) {
+pub(crate) fn drawn(paths: &[Path]) -> (usize, f64) {
     (
         paths.iter().map(|p| p.points.len() - 1).sum(),
         paths.iter().map(|p| length(&p.points)).sum(),

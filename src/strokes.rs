@@ -39,7 +39,7 @@ pub const TWO_OPT_PASSES: usize = 4;
 /// keys come from our own drawing, not from an adversary. (Multiply-rotate, as in
 /// rustc's FxHasher.)
 #[derive(Debug, Clone, Copy, Default)]
-struct FastHasher(u64);
+pub(crate) struct FastHasher(u64);
 
 impl Hasher for FastHasher {
     fn write(&mut self, bytes: &[u8]) {
@@ -66,7 +66,7 @@ impl Hasher for FastHasher {
     }
 }
 
-type FastBuild = BuildHasherDefault<FastHasher>;
+pub(crate) type FastBuild = BuildHasherDefault<FastHasher>;
 
 /// What becomes of hidden parts of lines.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
