@@ -359,13 +359,62 @@ struct Part {
     post: (u32, u32, bool),
 }
 
+/// Slots of [`Alive`] indexed by item number: the anchors alive at a time are those of
+/// about one strip of a wireframe (at 1000², some 2,000 items apart), so they rarely
+/// share a slot.
+const ALIVE_SLOTS: usize = 1 << 13;
+
+/// The anchors a stripe has made and not yet dropped, by item (`None`: the line joins no
+/// strip): in a slot by item number, or, if that slot is taken, in a map.
+struct Alive<'a> {
+    slots: Vec<Option<(u32, Option<Anchor<'a>>)>>,
+    more: HashMap<u32, Option<Anchor<'a>>, FastBuild>,
+}
+
+impl Default for Alive<'_> {
+    fn default() -> Self {
+        Alive {
+            slots: (0..ALIVE_SLOTS).map(|_| None).collect(),
+            more: HashMap::default(),
+        }
+    }
+}
+
+impl<'a> Alive<'a> {
+    #[inline]
+    fn get(&self, a: u32) -> Option<&Option<Anchor<'a>>> {
+        match &self.slots[a as usize % ALIVE_SLOTS] {
+            Some((k, v)) if *k == a => Some(v),
+            _ => self.more.get(&a),
+        }
+    }
+
+    fn insert(&mut self, a: u32, anchor: Option<Anchor<'a>>) {
+        let slot = &mut self.slots[a as usize % ALIVE_SLOTS];
+        if slot.is_none() {
+            *slot = Some((a, anchor));
+        } else {
+            self.more.insert(a, anchor);
+        }
+    }
+
+    fn remove(&mut self, a: u32) {
+        let slot = &mut self.slots[a as usize % ALIVE_SLOTS];
+        if matches!(slot, Some((k, _)) if *k == a) {
+            *slot = None;
+        } else {
+            self.more.remove(&a);
+        }
+    }
+}
+
 /// One stripe's engine, its anchors and what it drew in the current chunk.
 struct Stripe<'a> {
     index: usize,
     bounds: Bounds,
     engine: Horizon,
-    /// The anchors made and not yet dropped (`None`: the line joins no strip).
-    anchors: HashMap<u32, Option<Anchor<'a>>, FastBuild>,
+    /// The anchors made and not yet dropped.
+    anchors: Alive<'a>,
     line: Vec<DVec2>,
     buf: PieceBuf,
     hidden: PieceBuf,
@@ -404,10 +453,9 @@ impl<'a> Stripe<'a> {
             }
             let item = sh.items.get(i);
             for &a in item.anchors {
-                if holds(sh.place[a as usize].window, s) {
+                if holds(sh.place[a as usize].window, s) && self.anchors.get(a).is_none() {
                     self.anchors
-                        .entry(a)
-                        .or_insert_with(|| Anchor::new(sh.items.get(a as usize).points));
+                        .insert(a, Anchor::new(sh.items.points_of(a as usize)));
                 }
             }
             let pl = sh.place[i];
@@ -418,7 +466,7 @@ impl<'a> Stripe<'a> {
                     .anchors
                     .iter()
                     .filter(|&&a| holds(sh.place[a as usize].window, s))
-                    .filter_map(|a| anchors.get(a).and_then(|x| x.as_ref()));
+                    .filter_map(|&a| anchors.get(a).and_then(|x| x.as_ref()));
                 self.buf.clear();
                 self.hidden.clear();
                 let (draws, cut_points) = if pl.core == (s as u8, s as u8) {
@@ -469,7 +517,7 @@ impl<'a> Stripe<'a> {
             }
             for &a in item.anchors {
                 if sh.last_use[a as usize] as usize == i {
-                    self.anchors.remove(&a);
+                    self.anchors.remove(a);
                 }
             }
         }
@@ -617,7 +665,7 @@ pub fn remove_hidden_striped(
                     whi: hi + lay.overlap,
                 },
                 engine: Horizon::new(tolerance),
-                anchors: HashMap::default(),
+                anchors: Alive::default(),
                 line: Vec::new(),
                 buf: PieceBuf::default(),
                 hidden: PieceBuf::default(),
