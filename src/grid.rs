@@ -163,14 +163,42 @@ pub fn auto_clip(expr: &Expression, grid: &Grid) -> Option<AutoClip> {
     if v.len() < 8 {
         return None;
     }
-    // Three selections instead of a sort: this runs on every plot.
-    let mut q = |p: f64| {
-        let k = ((v.len() - 1) as f64 * p).round() as usize;
-        *v.select_nth_unstable_by(k, f64::total_cmp).1
-    };
-    let (q02, q50, q98) = (q(0.02), q(0.5), q(0.98));
-    let lo = v.iter().copied().fold(f64::INFINITY, f64::min);
-    let hi = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    // Three selections instead of a sort: this runs on every plot. The median's selection
+    // leaves the values below it before it and those above after it, so the other two
+    // select in those halves only, one on each thread (an order statistic is one value,
+    // however it is found).
+    let rank = |p: f64| ((v.len() - 1) as f64 * p).round() as usize;
+    let (k02, k50, k98) = (rank(0.02), rank(0.5), rank(0.98));
+    let (below, &mut q50, above) = v.select_nth_unstable_by(k50, f64::total_cmp);
+    let (q02, q98) = rayon::join(
+        || {
+            if k02 < k50 {
+                *below.select_nth_unstable_by(k02, f64::total_cmp).1
+            } else {
+                q50
+            }
+        },
+        || {
+            if k98 > k50 {
+                *above
+                    .select_nth_unstable_by(k98 - k50 - 1, f64::total_cmp)
+                    .1
+            } else {
+                q50
+            }
+        },
+    );
+    // In the total order: the same whatever order the selections left `v` in.
+    let lo = v
+        .iter()
+        .copied()
+        .min_by(f64::total_cmp)
+        .unwrap_or(f64::INFINITY);
+    let hi = v
+        .iter()
+        .copied()
+        .max_by(f64::total_cmp)
+        .unwrap_or(f64::NEG_INFINITY);
     let spread = q98 - q02;
     let mut clip = Clip::NONE;
     let mut poles = Vec::new();

@@ -667,11 +667,17 @@ fn build(
     let (nx, nz) = scene.grid;
     let kept = |y: f64| if clip.keeps(y) { y } else { f64::NAN };
     let scaling = Scaling::new(scene.x_range, scene.z_range, y_extent, scene.height);
-    let samples = (0..nz).flat_map(|j| {
-        let g = &grid;
-        (0..nx).map(move |i| (g.xs[i], kept(g.y(i, j)), g.zs[j]))
-    });
-    let projection = Projection::new(scaling, scene.view).fit(samples, scene.page, scene.margin);
+    // The box of the samples, row by row in parallel: least and greatest values are the
+    // same in any order.
+    let unfitted = Projection::new(scaling, scene.view);
+    let extent = {
+        use rayon::prelude::*;
+        (0..nz)
+            .into_par_iter()
+            .map(|j| unfitted.extent((0..nx).map(|i| (grid.xs[i], kept(grid.y(i, j)), grid.zs[j]))))
+            .reduce(|| Projection::EMPTY_EXTENT, Projection::union_extent)
+    };
+    let projection = unfitted.fit_extent(extent, scene.page, scene.margin);
     // Row by row in parallel; each point is computed alone, so the threads change nothing.
     let mut page = vec![DVec2::ZERO; nx * nz];
     {
@@ -770,11 +776,24 @@ fn build(
 /// fills the page less its margins and is centred: refinement can find points beyond the
 /// grid samples that the first fit saw. The map is a similarity, so relative errors keep.
 fn refit(items: &mut Items, proj: Projection, page: Page, margin: f64) -> Projection {
-    let (mut lo, mut hi) = (DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY));
-    for p in items.points.iter().filter(|p| p.is_finite()) {
-        lo = DVec2::new(lo.x.min(p.x), lo.y.min(p.y));
-        hi = DVec2::new(hi.x.max(p.x), hi.y.max(p.y));
-    }
+    use rayon::prelude::*;
+    // Least and greatest of finite values in the total order: the same however the
+    // threads group them (−0 and +0 included), so in parallel.
+    let least = |a: f64, b: f64| if b.total_cmp(&a).is_lt() { b } else { a };
+    let most = |a: f64, b: f64| if a.total_cmp(&b).is_lt() { b } else { a };
+    let join = move |(lo, hi): (DVec2, DVec2), (l, h): (DVec2, DVec2)| {
+        (
+            DVec2::new(least(lo.x, l.x), least(lo.y, l.y)),
+            DVec2::new(most(hi.x, h.x), most(hi.y, h.y)),
+        )
+    };
+    let none = || (DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY));
+    let (lo, hi) = items
+        .points
+        .par_iter()
+        .filter(|p| p.is_finite())
+        .fold(none, move |acc, &p| join(acc, (p, p)))
+        .reduce(none, join);
     if !(lo.x <= hi.x && lo.y <= hi.y) {
         return proj;
     }
@@ -801,11 +820,16 @@ fn refit(items: &mut Items, proj: Projection, page: Page, margin: f64) -> Projec
         let q = new_lo + (p - lo) * k;
         DVec2::new(q.x.clamp(0.0, page.width), q.y.clamp(0.0, page.height))
     };
-    for p in items.points.iter_mut() {
-        if p.is_finite() {
-            *p = map(*p);
-        }
-    }
+    // Each point on its own: the threads change nothing.
+    items
+        .points
+        .par_iter_mut()
+        .with_min_len(1 << 14)
+        .for_each(|p| {
+            if p.is_finite() {
+                *p = map(*p);
+            }
+        });
     let o = map(DVec2::new(proj.ox, proj.oy));
     Projection {
         scale: proj.scale * k,

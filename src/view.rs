@@ -181,29 +181,59 @@ impl Projection {
     /// Scales and centres the projection so that every given world point lands inside
     /// the page less its margins. Points with a NaN y are skipped.
     pub fn fit(
-        mut self,
+        self,
         points: impl Iterator<Item = (f64, f64, f64)>,
         page: Page,
         margin: f64,
     ) -> Projection {
-        let (mut x0, mut x1, mut u0, mut u1) = (
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-        );
+        let e = self.extent(points);
+        self.fit_extent(e, page, margin)
+    }
+
+    /// The box `[x0, x1, u0, u1]` of the given world points in the unscaled page plane
+    /// (X right, U up), points with a NaN y skipped: what [`Projection::fit`] fits. Boxes
+    /// of parts of the points combine with [`Projection::union_extent`] to exactly the
+    /// box of all of them (least and greatest values, in any order).
+    pub fn extent(&self, points: impl Iterator<Item = (f64, f64, f64)>) -> [f64; 4] {
+        let mut e = Self::EMPTY_EXTENT;
         for (x, y, z) in points {
             let (px, pu) = self.xu(x, y, z);
             if px.is_finite() && pu.is_finite() {
-                x0 = if px < x0 { px } else { x0 };
-                x1 = if px > x1 { px } else { x1 };
-                u0 = if pu < u0 { pu } else { u0 };
-                u1 = if pu > u1 { pu } else { u1 };
+                e = Self::union_extent(e, [px, px, pu, pu]);
             }
         }
-        if !(x0 <= x1 && u0 <= u1) {
-            (x0, x1, u0, u1) = (0.0, 0.0, 0.0, 0.0);
-        }
+        e
+    }
+
+    /// The box of no point.
+    pub const EMPTY_EXTENT: [f64; 4] = [
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+    ];
+
+    /// The box of two boxes of [`Projection::extent`] (finite values or the empty box's
+    /// infinities). In the total order, so that even −0 and +0 give the same box however
+    /// the points are grouped.
+    #[inline]
+    pub fn union_extent(a: [f64; 4], b: [f64; 4]) -> [f64; 4] {
+        let lt = |p: f64, q: f64| p.total_cmp(&q).is_lt();
+        [
+            if lt(b[0], a[0]) { b[0] } else { a[0] },
+            if lt(a[1], b[1]) { b[1] } else { a[1] },
+            if lt(b[2], a[2]) { b[2] } else { a[2] },
+            if lt(a[3], b[3]) { b[3] } else { a[3] },
+        ]
+    }
+
+    /// [`Projection::fit`] to the box `[x0, x1, u0, u1]` of [`Projection::extent`].
+    pub fn fit_extent(mut self, [x0, x1, u0, u1]: [f64; 4], page: Page, margin: f64) -> Projection {
+        let (x0, x1, u0, u1) = if !(x0 <= x1 && u0 <= u1) {
+            (0.0, 0.0, 0.0, 0.0)
+        } else {
+            (x0, x1, u0, u1)
+        };
         let (aw, ah) = (page.width - 2.0 * margin, page.height - 2.0 * margin);
         let (bw, bh) = (x1 - x0, u1 - u0);
         let sx = if bw > 0.0 { aw / bw } else { f64::INFINITY };
