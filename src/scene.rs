@@ -371,6 +371,16 @@ impl Items {
         }
     }
 
+    /// The points of item `i` alone (cheaper than [`Items::get`]).
+    ///
+    /// # Panics
+    /// If `i` is not below [`Items::len`].
+    #[inline]
+    pub fn points_of(&self, i: usize) -> &[DVec2] {
+        let start = if i == 0 { 0 } else { self.meta[i - 1].end };
+        &self.points[start..self.meta[i].end]
+    }
+
     /// The items in order.
     pub fn iter(&self) -> impl ExactSizeIterator<Item = Item<'_>> + '_ {
         (0..self.len()).map(|i| self.get(i))
@@ -657,11 +667,17 @@ fn build(
     let (nx, nz) = scene.grid;
     let kept = |y: f64| if clip.keeps(y) { y } else { f64::NAN };
     let scaling = Scaling::new(scene.x_range, scene.z_range, y_extent, scene.height);
-    let samples = (0..nz).flat_map(|j| {
-        let g = &grid;
-        (0..nx).map(move |i| (g.xs[i], kept(g.y(i, j)), g.zs[j]))
-    });
-    let projection = Projection::new(scaling, scene.view).fit(samples, scene.page, scene.margin);
+    // The box of the samples, row by row in parallel: least and greatest values are the
+    // same in any order.
+    let unfitted = Projection::new(scaling, scene.view);
+    let extent = {
+        use rayon::prelude::*;
+        (0..nz)
+            .into_par_iter()
+            .map(|j| unfitted.extent((0..nx).map(|i| (grid.xs[i], kept(grid.y(i, j)), grid.zs[j]))))
+            .reduce(|| Projection::EMPTY_EXTENT, Projection::union_extent)
+    };
+    let projection = unfitted.fit_extent(extent, scene.page, scene.margin);
     // Row by row in parallel; each point is computed alone, so the threads change nothing.
     let mut page = vec![DVec2::ZERO; nx * nz];
     {
@@ -760,11 +776,24 @@ fn build(
 /// fills the page less its margins and is centred: refinement can find points beyond the
 /// grid samples that the first fit saw. The map is a similarity, so relative errors keep.
 fn refit(items: &mut Items, proj: Projection, page: Page, margin: f64) -> Projection {
-    let (mut lo, mut hi) = (DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY));
-    for p in items.points.iter().filter(|p| p.is_finite()) {
-        lo = DVec2::new(lo.x.min(p.x), lo.y.min(p.y));
-        hi = DVec2::new(hi.x.max(p.x), hi.y.max(p.y));
-    }
+    use rayon::prelude::*;
+    // Least and greatest of finite values in the total order: the same however the
+    // threads group them (−0 and +0 included), so in parallel.
+    let least = |a: f64, b: f64| if b.total_cmp(&a).is_lt() { b } else { a };
+    let most = |a: f64, b: f64| if a.total_cmp(&b).is_lt() { b } else { a };
+    let join = move |(lo, hi): (DVec2, DVec2), (l, h): (DVec2, DVec2)| {
+        (
+            DVec2::new(least(lo.x, l.x), least(lo.y, l.y)),
+            DVec2::new(most(hi.x, h.x), most(hi.y, h.y)),
+        )
+    };
+    let none = || (DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY));
+    let (lo, hi) = items
+        .points
+        .par_iter()
+        .filter(|p| p.is_finite())
+        .fold(none, move |acc, &p| join(acc, (p, p)))
+        .reduce(none, join);
     if !(lo.x <= hi.x && lo.y <= hi.y) {
         return proj;
     }
@@ -791,11 +820,16 @@ fn refit(items: &mut Items, proj: Projection, page: Page, margin: f64) -> Projec
         let q = new_lo + (p - lo) * k;
         DVec2::new(q.x.clamp(0.0, page.width), q.y.clamp(0.0, page.height))
     };
-    for p in items.points.iter_mut() {
-        if p.is_finite() {
-            *p = map(*p);
-        }
-    }
+    // Each point on its own: the threads change nothing.
+    items
+        .points
+        .par_iter_mut()
+        .with_min_len(1 << 14)
+        .for_each(|p| {
+            if p.is_finite() {
+                *p = map(*p);
+            }
+        });
     let o = map(DVec2::new(proj.ox, proj.oy));
     Projection {
         scale: proj.scale * k,
@@ -1302,18 +1336,46 @@ impl<'a> AnchorCache<'a> {
     }
 }
 
-/// [`remove_hidden`], with the hidden runs of drawn lines too if `want_hidden`.
+/// What the hidden-line stage gives: the paths, each path's reach ([`PieceBuf::reach`],
+/// for [`fix_fold_ends`]), and the stage's counts.
+pub type Seen = (Vec<Path>, Vec<[f64; 2]>, Stats);
+
+/// [`remove_hidden`], with the hidden runs of drawn lines too if `want_hidden`. A large
+/// scene is cut into vertical stripes of the page, run in parallel ([`crate::stripes`]).
 ///
 /// Also returns, for each path, the page X to which its first and last point could be
 /// carried on along its curve over a shallow hidden stretch ([`PieceBuf::reach`]), for
 /// [`fix_fold_ends`]; a hidden stretch is shallow up to `shallow` mm deep (see
 /// [`shallow_depth`]).
-pub fn remove_hidden_with(
+pub fn remove_hidden_with(items: &Items, tolerance: f64, shallow: f64, want_hidden: bool) -> Seen {
+    // The segments, near enough to choose the stripes (an item without points counts −1).
+    let segments = items.points().len().saturating_sub(items.len());
+    let stripes = crate::stripes::stripe_count(segments);
+    remove_hidden_in_stripes(items, (tolerance, shallow), want_hidden, stripes)
+}
+
+/// [`remove_hidden_with`] cut into `stripes` stripes (if the points spread over page X;
+/// 1: one engine), with the visibility tolerance and the shallow depth. If a cut splits a
+/// drawn piece so that one half is dropped (see [`crate::stripes`]) it runs again as one
+/// engine.
+pub fn remove_hidden_in_stripes(
     items: &Items,
-    tolerance: f64,
-    shallow: f64,
+    (tolerance, shallow): (f64, f64),
     want_hidden: bool,
-) -> (Vec<Path>, Vec<[f64; 2]>, Stats) {
+    stripes: usize,
+) -> Seen {
+    if let Some(lay) = crate::stripes::layout(items, stripes) {
+        let striped =
+            crate::stripes::remove_hidden_striped(items, (tolerance, shallow), want_hidden, &lay);
+        if let Ok(done) = striped {
+            return done;
+        }
+    }
+    remove_hidden_one(items, (tolerance, shallow), want_hidden)
+}
+
+/// [`remove_hidden_with`] as one engine, every item in order.
+fn remove_hidden_one(items: &Items, (tolerance, shallow): (f64, f64), want_hidden: bool) -> Seen {
     assert!(
         items.len() < AnchorCache::GONE as usize,
         "at most {} items",
@@ -1322,20 +1384,7 @@ pub fn remove_hidden_with(
     let mut engine = Horizon::new(tolerance);
     engine.set_shallow(shallow);
     let mut anchors = AnchorCache::new(items);
-    let mut paths: Vec<Path> = Vec::new();
-    let mut reach: Vec<[f64; 2]> = Vec::new();
-    // The index in `paths` of the last path of each curve (by family, then grid index),
-    // to join runs that meet.
-    let lines = items
-        .iter()
-        .filter(|i| i.draw)
-        .map(|i| i.line + 1)
-        .max()
-        .unwrap_or(0);
-    // Per kind (visible, underside, hidden), family and grid index.
-    let mut last: Vec<Vec<usize>> = vec![vec![usize::MAX; lines]; 6];
-    // Per family and grid index.
-    let mut chains: Vec<Vec<Option<Chain>>> = vec![vec![None; lines]; 2];
+    let mut out = Collector::new(items);
     let mut stats = Stats::default();
     let mut buf = PieceBuf::default();
     let mut hidden_buf = PieceBuf::default();
@@ -1355,70 +1404,140 @@ pub fn remove_hidden_with(
         if !item.draw {
             continue;
         }
-        let (Some(&first), Some(&end)) = (item.points.first(), item.points.last()) else {
-            continue;
-        };
-        // The curve's item before this one, if this one continues it: the two share the
-        // lattice point where they meet, bit for bit.
-        let chain = &mut chains[item.family as usize][item.line];
-        let before = chain.filter(|c| c.end == first);
-        let carried = before.and_then(|c| c.open);
-        if let Some(p) = carried {
-            reach[p][1] = buf.line_reach[0];
-        }
-        let mut touched = None;
+        out.begin(&item, buf.line_reach[0]);
         let visible = buf.pieces().zip(buf.kinds.iter().copied()).zip(&buf.reach);
         let hidden =
             (hidden_buf.pieces().zip(hidden_buf.kinds.iter().copied())).zip(&hidden_buf.reach);
-        for ((piece, kind), &(mut r)) in visible.chain(hidden) {
-            let slot = &mut last[kind as usize * 2 + item.family as usize][item.line];
-            if kind != Kind::Hidden {
-                touched = Some(*slot);
-            }
-            if let Some(path) = paths.get_mut(*slot) {
-                if path
-                    .points
-                    .last()
-                    .is_some_and(|l| l.distance(piece[0]) <= JOIN_MM)
-                {
-                    path.points.extend_from_slice(&piece[1..]);
-                    reach[*slot][1] = r[1];
-                    continue;
-                }
-            }
-            *slot = paths.len();
-            if kind != Kind::Hidden {
-                touched = Some(*slot);
-            }
-            if let Some(c) = before.filter(|_| r[0] == first.x) {
-                r[0] = c.trail;
-            }
-            reach.push(r);
-            paths.push(Path {
-                family: item.family,
-                at: item.at,
-                kind,
-                points: piece.to_vec(),
-            });
+        for ((piece, kind), &r) in visible.chain(hidden) {
+            out.add(&item, kind, piece, r);
         }
-        let trail = match before {
-            Some(c) if buf.line_reach[1] == first.x => c.trail,
-            _ => buf.line_reach[1],
-        };
-        let open = touched.or(carried).filter(|&p| reach[p][1] == end.x);
-        *chain = Some(Chain { end, trail, open });
+        out.end(&item, buf.line_reach[1]);
     }
-    let keep: Vec<bool> = paths
-        .iter()
-        .map(|p| length(&p.points) >= tolerance)
-        .collect();
-    let mut kept = keep.iter();
-    reach.retain(|_| *kept.next().expect("one a path"));
-    let mut kept = keep.iter();
-    paths.retain(|_| *kept.next().expect("one a path"));
+    let (paths, reach) = out.finish(tolerance);
     stats.peak_breakpoints = engine.peak_breakpoints();
     (stats.segments_drawn, stats.drawn_length) = drawn(&paths);
     (paths, reach, stats)
+}
+
+/// Collects the pieces the engine gives for the items, in item order, into paths: runs of
+/// one curve that meet end to end (the pieces of a z-line across strips) become one path,
+/// and each path's reach ([`PieceBuf::reach`]) is joined across the items of its curve
+/// ([`Chain`]).
+pub(crate) struct Collector {
+    paths: Vec<Path>,
+    reach: Vec<[f64; 2]>,
+    /// Per kind (visible, underside, hidden), family and grid index: the last path.
+    last: Vec<Vec<usize>>,
+    /// Per family and grid index.
+    chains: Vec<Vec<Option<Chain>>>,
+    /// The current item's first point, the curve's item before it if it continues that
+    /// one, and the last seen path it added to.
+    first: DVec2,
+    before: Option<Chain>,
+    touched: Option<usize>,
+}
+
+impl Collector {
+    pub(crate) fn new(items: &Items) -> Collector {
+        let lines = items
+            .iter()
+            .filter(|i| i.draw)
+            .map(|i| i.line + 1)
+            .max()
+            .unwrap_or(0);
+        Collector {
+            paths: Vec::new(),
+            reach: Vec::new(),
+            last: vec![vec![usize::MAX; lines]; 6],
+            chains: vec![vec![None; lines]; 2],
+            first: DVec2::NAN,
+            before: None,
+            touched: None,
+        }
+    }
+
+    /// Starts the pieces of drawn `item`, whose line reaches `lead` from its first point
+    /// ([`PieceBuf::line_reach`]).
+    pub(crate) fn begin(&mut self, item: &Item, lead: f64) {
+        self.first = item.points.first().copied().unwrap_or(DVec2::NAN);
+        // The curve's item before this one, if this one continues it: the two share the
+        // lattice point where they meet, bit for bit.
+        let first = self.first;
+        self.before = self.chains[item.family as usize][item.line].filter(|c| c.end == first);
+        self.touched = None;
+        if let Some(p) = self.before.and_then(|c| c.open) {
+            self.reach[p][1] = lead;
+            self.touched = Some(p);
+        }
+    }
+
+    /// Adds `piece` of `kind` of the current item, with its reach: it continues the last
+    /// path of its kind and curve if it starts within [`JOIN_MM`] of its end.
+    pub(crate) fn add(&mut self, item: &Item, kind: Kind, piece: &[DVec2], mut r: [f64; 2]) {
+        let slot = &mut self.last[kind as usize * 2 + item.family as usize][item.line];
+        if let Some(path) = self.paths.get_mut(*slot) {
+            if path
+                .points
+                .last()
+                .is_some_and(|l| l.distance(piece[0]) <= JOIN_MM)
+            {
+                path.points.extend_from_slice(&piece[1..]);
+                self.reach[*slot][1] = r[1];
+                if kind != Kind::Hidden {
+                    self.touched = Some(*slot);
+                }
+                return;
+            }
+        }
+        *slot = self.paths.len();
+        if kind != Kind::Hidden {
+            self.touched = Some(*slot);
+        }
+        if let Some(c) = self.before.filter(|_| r[0] == self.first.x) {
+            r[0] = c.trail;
+        }
+        self.reach.push(r);
+        self.paths.push(Path {
+            family: item.family,
+            at: item.at,
+            kind,
+            points: piece.to_vec(),
+        });
+    }
+
+    /// The last path of `kind` of the current item's curve, to be continued in place.
+    pub(crate) fn last_path(&mut self, item: &Item, kind: Kind) -> (&mut Path, &mut [f64; 2]) {
+        let slot = self.last[kind as usize * 2 + item.family as usize][item.line];
+        (&mut self.paths[slot], &mut self.reach[slot])
+    }
+
+    /// Ends the current item, whose line reaches `trail` back from its last point.
+    pub(crate) fn end(&mut self, item: &Item, trail: f64) {
+        let (Some(&end), first) = (item.points.last(), self.first) else {
+            return;
+        };
+        let trail = match self.before {
+            Some(c) if trail == first.x => c.trail,
+            _ => trail,
+        };
+        let reach = &self.reach;
+        let open = self.touched.filter(|&p| reach[p][1] == end.x);
+        self.chains[item.family as usize][item.line] = Some(Chain { end, trail, open });
+    }
+
+    /// The paths no shorter than `tolerance`, and their reach.
+    pub(crate) fn finish(self, tolerance: f64) -> (Vec<Path>, Vec<[f64; 2]>) {
+        let (mut paths, mut reach) = (self.paths, self.reach);
+        let keep: Vec<bool> = paths
+            .iter()
+            .map(|p| length(&p.points) >= tolerance)
+            .collect();
+        let mut kept = keep.iter();
+        reach.retain(|_| *kept.next().expect("one a path"));
+        let mut kept = keep.iter();
+        paths.retain(|_| *kept.next().expect("one a path"));
+        (paths, reach)
+    }
 }
 
 /// How a curve that is cut into several items (a z-line into its pieces across strips)
@@ -1436,7 +1555,7 @@ struct Chain {
 }
 
 /// Segments and length, mm, of the drawn paths.
-fn drawn(paths: &[Path]) -> (usize, f64) {
+pub(crate) fn drawn(paths: &[Path]) -> (usize, f64) {
     (
         paths.iter().map(|p| p.points.len() - 1).sum(),
         paths.iter().map(|p| length(&p.points)).sum(),
