@@ -1591,9 +1591,12 @@ pub fn fix_fold_ends(
     }
 }
 
-/// The most, page mm, that the silhouette's error counts for in [`shallow_depth`]: two
-/// plotter steps. Beyond it (a surface the occluders cannot resolve, noise) the silhouette
-/// is no guide to where a line truly ends.
+/// The largest error of the silhouette, page mm, at which [`shallow_depth`] lets ends be
+/// carried on, unless the lines' own error is larger still: two plotter steps. Beyond it
+/// (a surface the occluders cannot resolve,
+/// noise) the silhouette is no guide to where a line truly ends, and carrying ends on over
+/// "shallow" stretches of it drew `sin(1/x)`'s reference at 0.0015 mm with 156 894 mm
+/// of line instead of 70 470 mm (most of it into the oscillations next to x = 0).
 pub const SHALLOW_MAX_MM: f64 = 0.05;
 
 /// The error of a scene's lines on the page, mm: the sampling tolerance where sampling is
@@ -1609,8 +1612,9 @@ pub fn line_error(scene: &Scene, prepared: &Prepared) -> f64 {
 /// shallow, so that a line's end can be carried on over it to a fold
 /// ([`crate::horizon::PieceBuf::reach`]): the engine's visibility tolerance (within it
 /// nothing is seen or hidden for sure), plus the line's own error ([`line_error`]), plus
-/// twice the silhouette's (the scene's error estimate, at least the line's error, at most
-/// [`SHALLOW_MAX_MM`]). Twice, because the estimate is the largest miss found at the
+/// twice the silhouette's (the scene's error estimate, at least the line's error); 0 —
+/// nothing carried on — where that exceeds both the line's error and [`SHALLOW_MAX_MM`].
+/// Twice, because the estimate is the largest miss found at the
 /// points sampled, not a bound: where a line runs along its fold for long (the bump's
 /// z-line x = 1.46 at grid 40, whose reference at 0.0015 mm has an estimate of
 /// 0.0082 mm), a silhouette off by a little more than the estimate stops the reach just
@@ -1619,12 +1623,17 @@ pub fn shallow_depth(scene: &Scene, prepared: &Prepared) -> f64 {
     let line = line_error(scene, prepared);
     let estimate = prepared.error_estimate;
     let silhouette = if estimate > line { estimate } else { line };
-    let silhouette = if silhouette < SHALLOW_MAX_MM {
-        silhouette
+    let trusted = if line > SHALLOW_MAX_MM {
+        line
     } else {
         SHALLOW_MAX_MM
     };
-    scene.tolerance + line + 2.0 * silhouette
+    // Compared so that a NaN estimate carries nothing on either.
+    if silhouette <= trusted {
+        scene.tolerance + line + 2.0 * silhouette
+    } else {
+        0.0
+    }
 }
 
 /// Length of a polyline.
@@ -1673,6 +1682,23 @@ mod tests {
 
     fn scene(expr: &str) -> Scene {
         Scene::new(Expression::parse(expr).unwrap())
+    }
+
+    #[test]
+    fn ends_are_carried_on_only_where_the_silhouette_is_resolved() {
+        let depth = |expr: &str| {
+            let s = scene(expr);
+            let p = prepare(&s).unwrap();
+            (shallow_depth(&s, &p), p.error_estimate)
+        };
+        // Resolved: the visibility tolerance, the lines' error, twice the silhouette's.
+        let (d, e) = depth("exp(-(x^2+z^2))");
+        assert!(e <= DEFAULT_SAMPLING_MM, "{e}");
+        let want = DEFAULT_TOLERANCE_MM + 3.0 * DEFAULT_SAMPLING_MM;
+        assert!((d - want).abs() < 1e-12, "{d}");
+        // Unresolvable next to x = 0: nothing is carried on.
+        let (d, e) = depth("sin(1/x)");
+        assert!(e > SHALLOW_MAX_MM && d == 0.0, "{d} {e}");
     }
 
     #[test]
