@@ -914,30 +914,27 @@ fn case(i: usize) -> &'static Case {
     })
 }
 
+/// Fails, listing them, for the drawings of surface `i` whose findings `fails`.
+fn assert_none_fails(i: usize, fails: impl Fn(&Findings) -> bool) {
+    let c = case(i);
+    let failed: Vec<&str> = c
+        .findings
+        .iter()
+        .zip(&c.text)
+        .filter(|((_, f), _)| fails(f))
+        .map(|(_, t)| t.as_str())
+        .collect();
+    assert!(failed.is_empty(), "{}", failed.join("\n"));
+}
+
 /// The strict check: no drawn point is truly hidden and at least the tolerance from every
 /// truly visible point of its curve; no truly visible point is farther than the tolerance
 /// from the drawing of its curve; no drawn point is farther than twice the tolerance from
 /// its true curve.
 fn strict(i: usize) {
-    let c = case(i);
-    let failed: Vec<&String> = c
-        .findings
-        .iter()
-        .zip(&c.text)
-        .filter(|((_, f), _)| {
-            !f.wrong.is_empty() || !f.missing.is_empty() || f.sampling_max.0 > SAMPLING_BOUND_MM
-        })
-        .map(|(_, t)| t)
-        .collect();
-    assert!(
-        failed.is_empty(),
-        "{}",
-        failed
-            .iter()
-            .map(|s| s.as_str())
-            .collect::<Vec<_>>()
-            .join("\n")
-    );
+    assert_none_fails(i, |f| {
+        !f.wrong.is_empty() || !f.missing.is_empty() || f.sampling_max.0 > SAMPLING_BOUND_MM
+    });
 }
 
 /// The check across the contour: every wrongly drawn point could be made visible by moving
@@ -946,42 +943,18 @@ fn strict(i: usize) {
 /// of a truly hidden point of its sheet (of the true silhouette that bounds what is seen
 /// of it), and no drawn point is farther than twice the tolerance from its true curve.
 fn across_contour(i: usize) {
-    let c = case(i);
-    let failed: Vec<&String> = c
-        .findings
-        .iter()
-        .zip(&c.text)
-        .filter(|((_, f), _)| {
-            f.hidden_depth_max > TOL_MM
-                || f.left_out_depth_max > TOL_MM
-                || f.sampling_max.0 > SAMPLING_BOUND_MM
-        })
-        .map(|(_, t)| t)
-        .collect();
-    assert!(
-        failed.is_empty(),
-        "{}",
-        failed
-            .iter()
-            .map(|s| s.as_str())
-            .collect::<Vec<_>>()
-            .join("\n")
-    );
+    assert_none_fails(i, |f| {
+        f.hidden_depth_max > TOL_MM
+            || f.left_out_depth_max > TOL_MM
+            || f.sampling_max.0 > SAMPLING_BOUND_MM
+    });
 }
 
 /// The half of the strict check that runs the other way: no truly visible point is
 /// farther than the tolerance from the drawing of its curve. Runs that end tangent to a
 /// fold are carried on to it (`horizon::contour`), so this holds along the line too.
 fn nothing_left_out(i: usize) {
-    let c = case(i);
-    let failed: Vec<&String> = c
-        .findings
-        .iter()
-        .zip(&c.text)
-        .filter(|((_, f), _)| !f.missing.is_empty())
-        .map(|(_, t)| t)
-        .collect();
-    assert!(failed.is_empty(), "{failed:#?}");
+    assert_none_fails(i, |f| !f.missing.is_empty());
 }
 
 #[test]

@@ -213,35 +213,31 @@ fn a_piece_that_qualifies_on_one_side_of_a_cut_only_is_drawn_whole() {
     }
 }
 
+/// The items over the band for `line` cannot be done in the stripes of the cut at 50, and
+/// the stage as a whole draws what one engine draws.
+fn falls_back_to_one_engine(line: &[(f64, f64)]) -> Vec<Path> {
+    let items = over_band(line);
+    let tol = (TOL, 2.0 * TOL);
+    assert_eq!(
+        remove_hidden_striped(&items, tol, false, &cut_at_50()).map(|_| ()),
+        Err(Mismatch)
+    );
+    let (one, _, _) = remove_hidden_in_stripes(&items, tol, false, 1);
+    assert_eq!(remove_hidden_in_stripes(&items, tol, false, 2).0, one);
+    one
+}
+
 #[test]
 fn a_piece_neither_stripe_saw_whole_falls_back_to_one_engine() {
     // Beyond the tolerance only far left of the cut, within it from there to 70: the
     // right stripe sees nothing to draw, the left one sees the piece only up to 52.
-    let items = over_band(&[(10.0, 51.0), (20.0, 50.003), (70.0, 50.004)]);
-    assert_eq!(
-        remove_hidden_striped(&items, (TOL, 2.0 * TOL), false, &cut_at_50()).map(|_| ()),
-        Err(Mismatch)
-    );
-    let (one, _, _) = remove_hidden_in_stripes(&items, (TOL, 2.0 * TOL), false, 1);
+    let one = falls_back_to_one_engine(&[(10.0, 51.0), (20.0, 50.003), (70.0, 50.004)]);
     assert_eq!(one.len(), 1);
-    assert_eq!(
-        remove_hidden_in_stripes(&items, (TOL, 2.0 * TOL), false, 2).0,
-        one
-    );
 }
 
 #[test]
 fn a_line_that_turns_back_across_a_cut_falls_back_to_one_engine() {
-    let items = over_band(&[(40.0, 60.0), (60.0, 61.0), (45.0, 62.0)]);
-    assert_eq!(
-        remove_hidden_striped(&items, (TOL, 2.0 * TOL), false, &cut_at_50()).map(|_| ()),
-        Err(Mismatch)
-    );
-    let (one, _, _) = remove_hidden_in_stripes(&items, (TOL, 2.0 * TOL), false, 1);
-    assert_eq!(
-        remove_hidden_in_stripes(&items, (TOL, 2.0 * TOL), false, 2).0,
-        one
-    );
+    falls_back_to_one_engine(&[(40.0, 60.0), (60.0, 61.0), (45.0, 62.0)]);
 }
 
 #[test]
