@@ -1628,9 +1628,11 @@ pub fn shallow_depth(scene: &Scene, prepared: &Prepared) -> f64 {
     } else {
         SHALLOW_MAX_MM
     };
-    // Compared so that a NaN estimate carries nothing on either.
-    if silhouette <= trusted {
-        scene.tolerance + line + 2.0 * silhouette
+    let depth = scene.tolerance + line + 2.0 * silhouette;
+    // Compared so that a NaN estimate carries nothing on either, nor a sampling tolerance
+    // so large (1e308 mm, found by fuzzing) that the depth overflows.
+    if silhouette <= trusted && depth.is_finite() {
+        depth
     } else {
         0.0
     }
@@ -1699,6 +1701,13 @@ mod tests {
         // Unresolvable next to x = 0: nothing is carried on.
         let (d, e) = depth("sin(1/x)");
         assert!(e > SHALLOW_MAX_MM && d == 0.0, "{d} {e}");
+        // A sampling tolerance so large that the depth would overflow (fuzz regression
+        // shallow-depth-overflow): nothing either, and no panic in the engine.
+        let mut s = scene("tan(7.875*x+z)");
+        s.refine = Refine::Adaptive(1e308);
+        let p = prepare(&s).unwrap();
+        assert_eq!(shallow_depth(&s, &p), 0.0);
+        plot(&s).unwrap();
     }
 
     #[test]
