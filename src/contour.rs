@@ -24,10 +24,11 @@
 //! that overshoots a zero back to it (the end on the curve, or on the drawn chord where the
 //! curve leaves the page between sparse samples). A run that stops short of a zero is
 //! carried on to it only within its *reach*, which the engine reports
-//! ([`crate::horizon::PieceBuf::reach`]): as far as the line stays within
-//! [`crate::horizon::SHALLOW_TOLERANCES`] tolerances behind the silhouette. From the curve
-//! alone a fold cannot be told from something in front that hides the rest; a stretch
-//! that shallow is drawn within the tolerance either way. Derivatives are central
+//! ([`crate::horizon::PieceBuf::reach`]): as far as the line stays within a small depth
+//! behind the silhouette ([`crate::scene::shallow_depth`]: about the errors of the lines
+//! and of the silhouette). From the curve alone a fold cannot be told from something in
+//! front that hides the rest; a stretch that shallow is drawn within the tolerance either
+//! way. Derivatives are central
 //! differences of f; the zero is found by bisection on the curve's parameter.
 
 use glam::DVec2;
@@ -313,8 +314,9 @@ impl<'a> Facing<'a> {
     /// Carries the last end of `path` on to the first zero of the facing ahead, if one lies
     /// within page X `limit`: the line goes on behind the silhouette there, but so
     /// shallowly (the engine's reach) that it is the fold that hides it, or something in
-    /// front within the tolerance of it. (From the curve alone the two cannot be told
-    /// apart: a run cut by a line in front, its zero just behind, would be drawn on.)
+    /// front within the tolerance of it. (The curve alone cannot tell the two apart: a run
+    /// cut short by a line in front, with a zero just behind that line, would be drawn on
+    /// into the hidden part if the reach did not stop it.)
     fn carry_on(&self, path: &mut Path, ts: &[f64], s: f64, (limit, tol): (f64, f64)) {
         let (family, at) = (path.family, path.at);
         let n = ts.len();
