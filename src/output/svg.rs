@@ -39,6 +39,16 @@ pub fn write_plan(drawing: &Drawing, plan: &Plan, w: &mut impl Write) -> io::Res
         .set("width", format!("{width}mm"))
         .set("height", format!("{height}mm"))
         .set("viewBox", format!("0 0 {width} {height}"));
+    // The path data of every stroke, formatted in parallel (each on its own, so the
+    // bytes are the same with any threads). A lone moveto draws nothing, so a run with
+    // fewer than two points would only add bytes.
+    let mut data: Vec<Option<String>> = {
+        use rayon::prelude::*;
+        plan.strokes
+            .par_iter()
+            .map(|s| (s.points.len() >= 2).then(|| path_data(&s.points)))
+            .collect()
+    };
     let pens = plan.pens();
     let pens = if pens.is_empty() { vec![1] } else { pens };
     for pen in pens {
@@ -51,13 +61,13 @@ pub fn write_plan(drawing: &Drawing, plan: &Plan, w: &mut impl Write) -> io::Res
             .set("stroke-width", fmt::fixed(drawing.pen_width, SVG_DECIMALS))
             .set("stroke-linecap", "round")
             .set("stroke-linejoin", "round");
-        for stroke in plan.strokes.iter().filter(|s| s.pen == pen) {
-            // A lone moveto draws nothing, so a run with fewer than two points would only
-            // add bytes.
-            if stroke.points.len() < 2 {
+        for (stroke, d) in plan.strokes.iter().zip(data.iter_mut()) {
+            if stroke.pen != pen {
                 continue;
             }
-            group = group.add(Path::new().set("d", path_data(&stroke.points)));
+            if let Some(d) = d.take() {
+                group = group.add(Path::new().set("d", d));
+            }
         }
         document = document.add(group);
     }
