@@ -906,13 +906,34 @@ struct Budget {
 struct Shares {
     total: usize,
     intervals: usize,
+    /// The share of a job of one interval (a wireframe's strip piece, a million at
+    /// 1000²), computed once.
+    one: usize,
 }
 
 impl Shares {
+    fn new(total: usize, intervals: usize) -> Shares {
+        let mut s = Shares {
+            total,
+            intervals,
+            one: 0,
+        };
+        s.one = s.of(1);
+        s
+    }
+
     /// The first share of `job`: its part of the budget by intervals, at least
     /// [`PROBE_EVALS`] an interval, at most [`grid::LINE_EVALS`].
+    #[inline]
     fn probe(&self, job: &Job) -> usize {
-        let n = job.2.abs_diff(job.3);
+        match job.2.abs_diff(job.3) {
+            1 => self.one,
+            n => self.of(n),
+        }
+    }
+
+    /// The first share of a job of `n` intervals.
+    fn of(&self, n: usize) -> usize {
         let share = (self.total as f64 * n as f64 / self.intervals as f64) as usize;
         share.max(PROBE_EVALS * n).min(grid::LINE_EVALS)
     }
@@ -1043,10 +1064,7 @@ impl Lines3<'_> {
     /// `intervals` lattice intervals (see [`Budget`]).
     fn budget(&self, lattice_lines: usize, intervals: usize) -> Budget {
         Budget {
-            shares: Shares {
-                total: SCENE_LINE_EVALS * lattice_lines,
-                intervals: intervals.max(1),
-            },
+            shares: Shares::new(SCENE_LINE_EVALS * lattice_lines, intervals.max(1)),
             evals: 0,
             dev: 0.0,
             beyond: None,
