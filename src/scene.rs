@@ -776,24 +776,11 @@ fn build(
 /// fills the page less its margins and is centred: refinement can find points beyond the
 /// grid samples that the first fit saw. The map is a similarity, so relative errors keep.
 fn refit(items: &mut Items, proj: Projection, page: Page, margin: f64) -> Projection {
-    use rayon::prelude::*;
-    // Least and greatest of finite values in the total order: the same however the
-    // threads group them (−0 and +0 included), so in parallel.
-    let least = |a: f64, b: f64| if b.total_cmp(&a).is_lt() { b } else { a };
-    let most = |a: f64, b: f64| if a.total_cmp(&b).is_lt() { b } else { a };
-    let join = move |(lo, hi): (DVec2, DVec2), (l, h): (DVec2, DVec2)| {
-        (
-            DVec2::new(least(lo.x, l.x), least(lo.y, l.y)),
-            DVec2::new(most(hi.x, h.x), most(hi.y, h.y)),
-        )
-    };
-    let none = || (DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY));
-    let (lo, hi) = items
-        .points
-        .par_iter()
-        .filter(|p| p.is_finite())
-        .fold(none, move |acc, &p| join(acc, (p, p)))
-        .reduce(none, join);
+    let (mut lo, mut hi) = (DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY));
+    for p in items.points.iter().filter(|p| p.is_finite()) {
+        lo = DVec2::new(lo.x.min(p.x), lo.y.min(p.y));
+        hi = DVec2::new(hi.x.max(p.x), hi.y.max(p.y));
+    }
     if !(lo.x <= hi.x && lo.y <= hi.y) {
         return proj;
     }
@@ -821,6 +808,7 @@ fn refit(items: &mut Items, proj: Projection, page: Page, margin: f64) -> Projec
         DVec2::new(q.x.clamp(0.0, page.width), q.y.clamp(0.0, page.height))
     };
     // Each point on its own: the threads change nothing.
+    use rayon::prelude::*;
     items
         .points
         .par_iter_mut()

@@ -54,7 +54,8 @@ pub const MAX_STRIPES: usize = 4;
 
 /// Items processed by every stripe before their pieces are joined into paths: the
 /// pieces of a chunk are held once as they come from the engine, so a smaller chunk holds
-/// less at a time (at 1000² the drawn pieces are about 40 MB in all).
+/// less at a time (at 1000² the drawn pieces are about 40 MB in all, 8 chunks), and a
+/// larger one makes the stripes wait for each other less often.
 pub const CHUNK_ITEMS: usize = 1 << 16;
 
 /// The overlap on each side of a core, in multiples of the median X extent of the items
@@ -154,16 +155,11 @@ pub fn layout(items: &Items, stripes: usize) -> Option<Layout> {
     cuts.dedup();
     // No point may lie on a cut (all points, this time): a bin edge that is some point's
     // X moves up by an ulp, rarely.
-    loop {
-        let on: Vec<usize> = pts
-            .par_iter()
-            .filter_map(|p| cuts.binary_search_by(|c| c.total_cmp(&p.x)).ok())
-            .collect();
-        if on.is_empty() {
-            break;
-        }
-        for k in on {
-            cuts[k] = cuts[k].next_up();
+    while pts.par_iter().any(|p| cuts.contains(&p.x)) {
+        for c in cuts.iter_mut() {
+            if pts.par_iter().any(|p| p.x == *c) {
+                *c = c.next_up();
+            }
         }
         cuts.dedup();
     }
