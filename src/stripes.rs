@@ -218,6 +218,9 @@ struct Place {
     /// Its finite points' page X never decreases (else never increases); meaningful
     /// for an item that reaches two cores, which must be monotone.
     ascending: bool,
+    /// It reaches two cores, and all its points are finite (so sorted by X, which a
+    /// stripe can search for its window).
+    sorted: bool,
 }
 
 impl Place {
@@ -225,6 +228,7 @@ impl Place {
         core: (u8::MAX, 0),
         window: (u8::MAX, 0),
         ascending: true,
+        sorted: false,
     };
 }
 
@@ -243,11 +247,12 @@ fn place(points: &[DVec2], lay: &Layout) -> Option<Place> {
         stripe_of(&lay.cuts, a - lay.overlap) as u8,
         stripe_of(&lay.cuts, b + lay.overlap) as u8,
     );
-    let (mut up, mut down) = (false, false);
+    let (mut up, mut down, mut finite) = (false, false, true);
     if core.0 != core.1 {
         let mut prev: Option<f64> = None;
         for p in points {
             if !p.is_finite() {
+                finite = false;
                 continue;
             }
             if let Some(q) = prev {
@@ -264,6 +269,7 @@ fn place(points: &[DVec2], lay: &Layout) -> Option<Place> {
         core,
         window,
         ascending: !down,
+        sorted: core.0 != core.1 && finite,
     })
 }
 
@@ -476,7 +482,24 @@ impl<'a> Stripe<'a> {
                     (pl.core == (s as u8, s as u8), (None, None))
                 } else {
                     self.line.clear();
-                    let cut_points = clip(item.points, &self.bounds, &mut self.line);
+                    // A sorted item is walked only from the segment that enters the
+                    // window to the one that leaves it: the rest adds nothing.
+                    let b = &self.bounds;
+                    let pts = item.points;
+                    let part = match (pl.sorted, pl.ascending) {
+                        (true, true) => {
+                            let i0 = pts.partition_point(|p| p.x < b.wlo).saturating_sub(1);
+                            let i1 = (pts.partition_point(|p| p.x <= b.whi) + 1).min(pts.len());
+                            &pts[i0..i1]
+                        }
+                        (true, false) => {
+                            let i0 = pts.partition_point(|p| p.x > b.whi).saturating_sub(1);
+                            let i1 = (pts.partition_point(|p| p.x >= b.wlo) + 1).min(pts.len());
+                            &pts[i0..i1]
+                        }
+                        _ => pts,
+                    };
+                    let cut_points = clip(part, b, &mut self.line);
                     self.engine.process_with(
                         &self.line,
                         list,
