@@ -53,7 +53,8 @@ pub const MAX_STRIPES: usize = 4;
 
 /// Items processed by every stripe before their pieces are joined into paths: the
 /// pieces of a chunk are held once as they come from the engine, so a smaller chunk holds
-/// less at a time (at 1000² the drawn pieces are about 40 MB in all).
+/// less at a time (at 1000² the drawn pieces are about 40 MB in all, 8 chunks), and a
+/// larger one makes the stripes wait for each other less often.
 pub const CHUNK_ITEMS: usize = 1 << 16;
 
 /// The overlap on each side of a core, in multiples of the median X extent of the items
@@ -153,16 +154,11 @@ pub fn layout(items: &Items, stripes: usize) -> Option<Layout> {
     cuts.dedup();
     // No point may lie on a cut (all points, this time): a bin edge that is some point's
     // X moves up by an ulp, rarely.
-    loop {
-        let on: Vec<usize> = pts
-            .par_iter()
-            .filter_map(|p| cuts.binary_search_by(|c| c.total_cmp(&p.x)).ok())
-            .collect();
-        if on.is_empty() {
-            break;
-        }
-        for k in on {
-            cuts[k] = cuts[k].next_up();
+    while pts.par_iter().any(|p| cuts.contains(&p.x)) {
+        for c in cuts.iter_mut() {
+            if pts.par_iter().any(|p| p.x == *c) {
+                *c = c.next_up();
+            }
         }
         cuts.dedup();
     }
@@ -221,6 +217,9 @@ struct Place {
     /// Its finite points' page X never decreases (else never increases); meaningful
     /// for an item that reaches two cores, which must be monotone.
     ascending: bool,
+    /// It reaches two cores, and all its points are finite (so sorted by X, which a
+    /// stripe can search for its window).
+    sorted: bool,
 }
 
 impl Place {
@@ -228,6 +227,7 @@ impl Place {
         core: (u8::MAX, 0),
         window: (u8::MAX, 0),
         ascending: true,
+        sorted: false,
     };
 }
 
@@ -246,11 +246,12 @@ fn place(points: &[DVec2], lay: &Layout) -> Option<Place> {
         stripe_of(&lay.cuts, a - lay.overlap) as u8,
         stripe_of(&lay.cuts, b + lay.overlap) as u8,
     );
-    let (mut up, mut down) = (false, false);
+    let (mut up, mut down, mut finite) = (false, false, true);
     if core.0 != core.1 {
         let mut prev: Option<f64> = None;
         for p in points {
             if !p.is_finite() {
+                finite = false;
                 continue;
             }
             if let Some(q) = prev {
@@ -267,6 +268,7 @@ fn place(points: &[DVec2], lay: &Layout) -> Option<Place> {
         core,
         window,
         ascending: !down,
+        sorted: core.0 != core.1 && finite,
     })
 }
 
@@ -486,7 +488,24 @@ impl<'a> Stripe<'a> {
                     (pl.core == (s as u8, s as u8), (None, None))
                 } else {
                     self.line.clear();
-                    let cut_points = clip(item.points, &self.bounds, &mut self.line);
+                    // A sorted item is walked only from the segment that enters the
+                    // window to the one that leaves it: the rest adds nothing.
+                    let b = &self.bounds;
+                    let pts = item.points;
+                    let part = match (pl.sorted, pl.ascending) {
+                        (true, true) => {
+                            let i0 = pts.partition_point(|p| p.x < b.wlo).saturating_sub(1);
+                            let i1 = (pts.partition_point(|p| p.x <= b.whi) + 1).min(pts.len());
+                            &pts[i0..i1]
+                        }
+                        (true, false) => {
+                            let i0 = pts.partition_point(|p| p.x > b.whi).saturating_sub(1);
+                            let i1 = (pts.partition_point(|p| p.x >= b.wlo) + 1).min(pts.len());
+                            &pts[i0..i1]
+                        }
+                        _ => pts,
+                    };
+                    let cut_points = clip(part, b, &mut self.line);
                     self.engine.process_with(
                         &self.line,
                         list,
