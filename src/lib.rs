@@ -19,7 +19,6 @@ pub mod horizon;
 pub mod output;
 pub mod report;
 pub mod scene;
-pub mod stripes;
 pub mod strokes;
 pub mod view;
 

@@ -371,16 +371,6 @@ impl Items {
         }
     }
 
-    /// The points of item `i` alone (cheaper than [`Items::get`]).
-    ///
-    /// # Panics
-    /// If `i` is not below [`Items::len`].
-    #[inline]
-    pub fn points_of(&self, i: usize) -> &[DVec2] {
-        let start = if i == 0 { 0 } else { self.meta[i - 1].end };
-        &self.points[start..self.meta[i].end]
-    }
-
     /// The items in order.
     pub fn iter(&self) -> impl ExactSizeIterator<Item = Item<'_>> + '_ {
         (0..self.len()).map(|i| self.get(i))
@@ -1346,42 +1336,13 @@ impl<'a> AnchorCache<'a> {
 /// for [`fix_fold_ends`]), and the stage's counts.
 pub type Seen = (Vec<Path>, Vec<[f64; 2]>, Stats);
 
-/// [`remove_hidden`], with the hidden runs of drawn lines too if `want_hidden`. A large
-/// scene is cut into vertical stripes of the page, run in parallel ([`crate::stripes`]).
+/// [`remove_hidden`], with the hidden runs of drawn lines too if `want_hidden`.
 ///
 /// Also returns, for each path, the page X to which its first and last point could be
 /// carried on along its curve over a shallow hidden stretch ([`PieceBuf::reach`]), for
 /// [`fix_fold_ends`]; a hidden stretch is shallow up to `shallow` mm deep (see
 /// [`shallow_depth`]).
 pub fn remove_hidden_with(items: &Items, tolerance: f64, shallow: f64, want_hidden: bool) -> Seen {
-    // The segments, near enough to choose the stripes (an item without points counts −1).
-    let segments = items.points().len().saturating_sub(items.len());
-    let stripes = crate::stripes::stripe_count(segments);
-    remove_hidden_in_stripes(items, (tolerance, shallow), want_hidden, stripes)
-}
-
-/// [`remove_hidden_with`] cut into `stripes` stripes (if the points spread over page X;
-/// 1: one engine), with the visibility tolerance and the shallow depth. If a cut splits a
-/// drawn piece so that one half is dropped (see [`crate::stripes`]) it runs again as one
-/// engine.
-pub fn remove_hidden_in_stripes(
-    items: &Items,
-    (tolerance, shallow): (f64, f64),
-    want_hidden: bool,
-    stripes: usize,
-) -> Seen {
-    if let Some(lay) = crate::stripes::layout(items, stripes) {
-        let striped =
-            crate::stripes::remove_hidden_striped(items, (tolerance, shallow), want_hidden, &lay);
-        if let Ok(done) = striped {
-            return done;
-        }
-    }
-    remove_hidden_one(items, (tolerance, shallow), want_hidden)
-}
-
-/// [`remove_hidden_with`] as one engine, every item in order.
-fn remove_hidden_one(items: &Items, (tolerance, shallow): (f64, f64), want_hidden: bool) -> Seen {
     assert!(
         items.len() < AnchorCache::GONE as usize,
         "at most {} items",
@@ -1429,7 +1390,7 @@ fn remove_hidden_one(items: &Items, (tolerance, shallow): (f64, f64), want_hidde
 /// one curve that meet end to end (the pieces of a z-line across strips) become one path,
 /// and each path's reach ([`PieceBuf::reach`]) is joined across the items of its curve
 /// ([`Chain`]).
-pub(crate) struct Collector {
+struct Collector {
     paths: Vec<Path>,
     reach: Vec<[f64; 2]>,
     /// Per kind (visible, underside, hidden), family and grid index: the last path.
@@ -1444,7 +1405,7 @@ pub(crate) struct Collector {
 }
 
 impl Collector {
-    pub(crate) fn new(items: &Items) -> Collector {
+    fn new(items: &Items) -> Collector {
         let lines = items
             .iter()
             .filter(|i| i.draw)
@@ -1464,7 +1425,7 @@ impl Collector {
 
     /// Starts the pieces of drawn `item`, whose line reaches `lead` from its first point
     /// ([`PieceBuf::line_reach`]).
-    pub(crate) fn begin(&mut self, item: &Item, lead: f64) {
+    fn begin(&mut self, item: &Item, lead: f64) {
         self.first = item.points.first().copied().unwrap_or(DVec2::NAN);
         // The curve's item before this one, if this one continues it: the two share the
         // lattice point where they meet, bit for bit.
@@ -1479,7 +1440,7 @@ impl Collector {
 
     /// Adds `piece` of `kind` of the current item, with its reach: it continues the last
     /// path of its kind and curve if it starts within [`JOIN_MM`] of its end.
-    pub(crate) fn add(&mut self, item: &Item, kind: Kind, piece: &[DVec2], mut r: [f64; 2]) {
+    fn add(&mut self, item: &Item, kind: Kind, piece: &[DVec2], mut r: [f64; 2]) {
         let slot = &mut self.last[kind as usize * 2 + item.family as usize][item.line];
         if let Some(path) = self.paths.get_mut(*slot) {
             if path
@@ -1511,14 +1472,8 @@ impl Collector {
         });
     }
 
-    /// The last path of `kind` of the current item's curve, to be continued in place.
-    pub(crate) fn last_path(&mut self, item: &Item, kind: Kind) -> (&mut Path, &mut [f64; 2]) {
-        let slot = self.last[kind as usize * 2 + item.family as usize][item.line];
-        (&mut self.paths[slot], &mut self.reach[slot])
-    }
-
     /// Ends the current item, whose line reaches `trail` back from its last point.
-    pub(crate) fn end(&mut self, item: &Item, trail: f64) {
+    fn end(&mut self, item: &Item, trail: f64) {
         let (Some(&end), first) = (item.points.last(), self.first) else {
             return;
         };
@@ -1532,7 +1487,7 @@ impl Collector {
     }
 
     /// The paths no shorter than `tolerance`, and their reach.
-    pub(crate) fn finish(self, tolerance: f64) -> (Vec<Path>, Vec<[f64; 2]>) {
+    fn finish(self, tolerance: f64) -> (Vec<Path>, Vec<[f64; 2]>) {
         let (mut paths, mut reach) = (self.paths, self.reach);
         let keep: Vec<bool> = paths
             .iter()
@@ -1561,7 +1516,7 @@ struct Chain {
 }
 
 /// Segments and length, mm, of the drawn paths.
-pub(crate) fn drawn(paths: &[Path]) -> (usize, f64) {
+fn drawn(paths: &[Path]) -> (usize, f64) {
     (
         paths.iter().map(|p| p.points.len() - 1).sum(),
         paths.iter().map(|p| length(&p.points)).sum(),

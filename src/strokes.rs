@@ -66,7 +66,7 @@ impl Hasher for FastHasher {
     }
 }
 
-pub(crate) type FastBuild = BuildHasherDefault<FastHasher>;
+type FastBuild = BuildHasherDefault<FastHasher>;
 
 /// What becomes of hidden parts of lines.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
