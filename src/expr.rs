@@ -139,7 +139,7 @@ impl Expression {
         }
     }
 
-    /// out[i] = f(xs[i], z) for every i (out is resized/overwritten to xs.len()); gives
+    /// `out[i] = f(xs[i], z)` for every i (out is resized/overwritten to xs.len()); gives
     /// bit-identical results to [`Expression::eval`].
     pub fn eval_row(&self, xs: &[f64], z: f64, out: &mut Vec<f64>) {
         out.clear();

@@ -25,7 +25,7 @@ pub struct Grid {
     pub xs: Vec<f64>,
     /// The z of each row, increasing, both ends of the range included.
     pub zs: Vec<f64>,
-    /// `ys[j * xs.len() + i]` = f(xs[i], zs[j]), or NaN where f is not finite.
+    /// `ys[j * xs.len() + i] = f(xs[i], zs[j])`, or NaN where f is not finite.
     pub ys: Vec<f64>,
 }
 
@@ -120,7 +120,7 @@ pub fn sample(
     Ok(sample_at(expr, spaced(x.0, x.1, nx), spaced(z.0, z.1, nz)))
 }
 
-/// Samples `expr` at every (xs[i], zs[j]); same layout and rules as [`sample`].
+/// Samples `expr` at every `(xs[i], zs[j])`; same layout and rules as [`sample`].
 pub fn sample_at(expr: &Expression, xs: Vec<f64>, zs: Vec<f64>) -> Grid {
     use rayon::prelude::*;
     let nx = xs.len();
@@ -150,7 +150,7 @@ pub struct AutoClip {
 
 /// The rule for poles: the y range is the samples' whole extent, unless f diverges. From
 /// the most extreme sample of a side (top or bottom), a hill climb inside the domain
-/// ([`climb`]) moves toward ever more extreme values with a step that halves whenever no
+/// (`climb`) moves toward ever more extreme values with a step that halves whenever no
 /// neighbour is better, down to 2^−30 of a grid spacing. Near a smooth extreme, however
 /// narrow, the value has settled long before the last ten halvings; near a pole (1/r,
 /// 1/r², ln r, tan) it keeps growing as the climb closes in. A side counts as diverging

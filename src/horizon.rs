@@ -50,8 +50,8 @@ pub const DEFAULT_TOLERANCE_MM: f64 = 0.01;
 /// million times below anything a plotter can draw.
 pub const TOUCH_MM: f64 = 1e-9;
 
-/// Bound values closer than this many ulps of their rounding scale (see [`noise`]) are
-/// equal within rounding ([`touch`]); where coordinates are large or bounds steep this takes
+/// Bound values closer than this many ulps of their rounding scale (see `noise`) are
+/// equal within rounding (`touch`); where coordinates are large or bounds steep this takes
 /// over from [`TOUCH_MM`], which is absolute. A bound's value is interpolated from values
 /// that were themselves interpolated, once per time its slab was split, each time with an
 /// error of an ulp or two of that scale: 64 ulps leave room for a few dozen generations. On

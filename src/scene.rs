@@ -134,11 +134,11 @@ pub const MAX_LINE_POINTS: usize = 100_000;
 pub const TRACE_BATCH: usize = 32;
 
 /// The most occluder intervals put in a grid interval in [`Occlusion::Surface`] (see
-/// [`factor`]): `tanh(5*x)` at grid 15 needs 9, `tanh(50*x)` at grid 40 13 at 0.05 mm.
+/// `factor`): `tanh(5*x)` at grid 15 needs 9, `tanh(50*x)` at grid 40 13 at 0.05 mm.
 pub const MAX_OCCLUDER_REFINE: usize = 16;
 
 /// The occluder intervals per grid interval for a surface that [`MAX_OCCLUDER_REFINE`]
-/// would not resolve (see [`factor`]).
+/// would not resolve (see `factor`).
 pub const UNRESOLVED_OCCLUDER_REFINE: usize = 8;
 
 /// The most lattice points the occluder refinement may create (about 100 MB of samples
@@ -846,7 +846,7 @@ struct Traced {
 }
 
 /// Evaluations of f an interval that every line and piece may spend refining at least in
-/// the first pass of the scene's budget ([`Budget`]): depth 0 and 1 of an interval cost
+/// the first pass of the scene's budget (`Budget`): depth 0 and 1 of an interval cost
 /// 2 + 6.
 pub const PROBE_EVALS: usize = 8;
 
