@@ -290,6 +290,32 @@ proptest! {
         let r = check_lines(&lines, TOL, 100);
         prop_assert!(r.is_ok(), "{}\nscene (tolerance {TOL}):\n{}", r.unwrap_err(), code(&lines));
     }
+
+    /// What a piece's reach claims (`PieceBuf::reach`: the line goes on hidden, no deeper
+    /// than the shallow depth) holds against the model, for a depth of a few tolerances.
+    #[test]
+    fn a_reach_runs_over_shallow_hidden_line_only(specs in prop::collection::vec(spec(), 2..=15)) {
+        let lines = build(&specs);
+        let r = common::check_reach(&lines, TOL, (3.0 * TOL, 3.0 * TOL), 1e-6);
+        prop_assert!(r.is_ok(), "{}\nscene (tolerance {TOL}):\n{}", r.unwrap_err(), code(&lines));
+    }
+}
+
+/// The reach check sees what it checks: a line that goes into a band at a slant reaches
+/// as far as it is shallow, which the check accepts, and a claim deeper than the depth the
+/// check allows is caught.
+#[test]
+fn the_reach_check_accepts_the_engine_and_catches_a_deeper_claim() {
+    let lines = vec![
+        line(&[(0.0, 0.0), (10.0, 0.0)], &[]),
+        line(&[(0.0, 2.0), (10.0, 2.0)], &[0]),
+        // Into the band at x = 5, 0.2 mm deeper each mm.
+        line(&[(0.0, -1.0), (10.0, 1.0)], &[]),
+    ];
+    let checked = common::check_reach(&lines, TOL, (3.0 * TOL, 3.0 * TOL), 1e-6).unwrap();
+    assert!(checked >= 10, "{checked} points checked");
+    let err = common::check_reach(&lines, TOL, (0.5, 3.0 * TOL), 1e-6).unwrap_err();
+    assert!(err.contains("deeper than"), "{err}");
 }
 
 // ---------------------------------------------------------------------------------------

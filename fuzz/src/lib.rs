@@ -437,6 +437,28 @@ fn appended(before: &PieceBuf, buf: &PieceBuf, what: &str) -> Vec<Vec<DVec2>> {
             "{what}: points outside its pieces"
         );
     }
+    // Each piece's reach lies beyond its ends in its own direction of travel there (or
+    // at them), and earlier pieces keep theirs.
+    assert_eq!(
+        buf.reach.len(),
+        buf.starts.len(),
+        "{what}: one reach per piece"
+    );
+    assert!(
+        buf.reach.starts_with(&before.reach),
+        "{what}: earlier reach changed"
+    );
+    for (p, r) in buf.pieces().zip(&buf.reach).skip(before.starts.len()) {
+        let (n, [back, ahead]) = (p.len(), *r);
+        // Compared so that NaN (the raw mode's non-finite input) passes.
+        let behind = (back - p[0].x) * (p[1].x - p[0].x);
+        let past = (ahead - p[n - 1].x) * (p[n - 1].x - p[n - 2].x);
+        assert!(
+            behind.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater)
+                && past.partial_cmp(&0.0) != Some(std::cmp::Ordering::Less),
+            "{what}: reach {r:?} not beyond the ends of {p:?}"
+        );
+    }
     buf.pieces()
         .skip(before.starts.len())
         .map(|p| p.to_vec())

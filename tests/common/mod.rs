@@ -394,3 +394,151 @@ pub fn line(points: &[(f64, f64)], anchors: &[usize]) -> Line {
         anchors: anchors.to_vec(),
     }
 }
+
+/// Runs the engine over `lines` as [`run_engine`] does, with the shallow depth `set` mm,
+/// and checks every piece's reach ([`PieceBuf::reach`]) against the model: every point
+/// of the line strictly between a piece's end and its reach is unseen but shallow —
+/// covered by what came before and no deeper inside it than `shallow`, or outside it but
+/// within `tol` of it (a tie, or a stretch too close to be drawn); both perpendicular to
+/// the nearer bound, plus `slack` mm. Returns how many points were checked.
+pub fn check_reach(
+    lines: &[Line],
+    tol: f64,
+    (set, shallow): (f64, f64),
+    slack: f64,
+) -> Result<usize, String> {
+    let mut engine = Horizon::new(tol);
+    engine.set_shallow(set);
+    let mut anchors: Vec<Option<Option<Anchor>>> = vec![None; lines.len()];
+    let mut buf = PieceBuf::default();
+    let mut model = Model::default();
+    let mut checked = 0;
+    for (i, line) in lines.iter().enumerate() {
+        for &a in &line.anchors {
+            if anchors[a].is_none() {
+                anchors[a] = Some(Anchor::new(&lines[a].points));
+            }
+        }
+        let list: Vec<&Anchor> = line
+            .anchors
+            .iter()
+            .filter_map(|&a| anchors[a].as_ref().and_then(|x| x.as_ref()))
+            .collect();
+        buf.clear();
+        engine.process_into(&line.points, &list, &mut buf, None);
+        for (n, (piece, r)) in buf.pieces().zip(&buf.reach).enumerate() {
+            let ends = [(piece[0], piece[1], r[0]), {
+                let k = piece.len();
+                (piece[k - 1], piece[k - 2], r[1])
+            }];
+            for (end, inner, limit) in ends {
+                for p in beyond(&line.points, end, inner, limit) {
+                    checked += 1;
+                    shallow_at(&model, p, (tol, shallow), slack).map_err(|e| {
+                        format!("line {i} piece {n} {piece:?}, reach {r:?}: at {p}: {e}")
+                    })?;
+                }
+            }
+        }
+        let own: Vec<&[DVec2]> = line.anchors.iter().map(|&a| &lines[a].points[..]).collect();
+        model
+            .add(i, &line.points, &own)
+            .map_err(|e| format!("line {i}: {e}"))?;
+    }
+    Ok(checked)
+}
+
+/// Points of the polyline `pts` past `end` (a piece's end, on one of its segments, coming
+/// from `inner`) in that direction, strictly short of page X `limit`: samples of the
+/// stretch a reach claims.
+fn beyond(pts: &[DVec2], end: DVec2, inner: DVec2, limit: f64) -> Vec<DVec2> {
+    let dir = (end.x - inner.x).signum();
+    let span = (limit - end.x) * dir;
+    // (A NaN span, from a NaN limit, claims nothing either.)
+    if span.partial_cmp(&1e-6) != Some(std::cmp::Ordering::Greater) || dir == 0.0 {
+        return Vec::new();
+    }
+    // The segment holding the end, running the piece's way.
+    let Some(j) = pts.windows(2).position(|w| {
+        w.iter().all(|p| p.is_finite())
+            && (w[1].x - w[0].x) * dir > 0.0
+            && dist_to_segment(end, w[0], w[1]) < 1e-6
+            && dist_to_segment(inner, w[0], w[1]) < 1e-6
+    }) else {
+        return Vec::new();
+    };
+    let (lo, hi) = (end.x + dir * 1e-6 * span, limit - dir * 1e-6 * span);
+    (1..16)
+        .filter_map(|k| {
+            let x = end.x + dir * span * k as f64 / 16.0;
+            let x = if dir > 0.0 {
+                x.clamp(lo, hi)
+            } else {
+                x.clamp(hi, lo)
+            };
+            // Along the line from the end's segment on, while it keeps its way.
+            pts[j..]
+                .windows(2)
+                .take_while(|w| w.iter().all(|p| p.is_finite()) && (w[1].x - w[0].x) * dir > 0.0)
+                .find_map(|w| {
+                    let (a, b) = (w[0], w[1]);
+                    ((x - a.x) * (x - b.x) <= 0.0).then(|| a + (b - a) * ((x - a.x) / (b.x - a.x)))
+                })
+        })
+        .collect()
+}
+
+/// Whether `p` lies in the region the model covers, no deeper inside than `shallow`, or
+/// outside it within `tol` (perpendicular to the nearer bound) plus `slack`.
+fn shallow_at(
+    model: &Model,
+    p: DVec2,
+    (tol, shallow): (f64, f64),
+    slack: f64,
+) -> Result<(), String> {
+    // The covered intervals at p.x, each bound with its slope.
+    let mut iv: Vec<(f64, f64, f64, f64)> = model
+        .strips
+        .iter()
+        .filter(|s| s.contains(p.x))
+        .map(|s| {
+            let b = s.at(p.x);
+            (b.lo, b.hi, b.slope_lo, b.slope_hi)
+        })
+        .collect();
+    iv.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mut merged: Vec<(f64, f64, f64, f64)> = Vec::new();
+    for (lo, hi, sl, sh) in iv {
+        match merged.last_mut() {
+            Some(m) if lo <= m.1 + 1e-9 => {
+                if hi > m.1 {
+                    (m.1, m.3) = (hi, sh);
+                }
+            }
+            _ => merged.push((lo, hi, sl, sh)),
+        }
+    }
+    let grown = |depth: f64, s: f64| depth * (1.0 + s * s).sqrt() + slack;
+    let Some(&(lo, hi, sl, sh)) = merged
+        .iter()
+        .find(|m| m.0 - slack <= p.y && p.y <= m.1 + slack)
+    else {
+        // Outside: then within the tolerance of some covered interval.
+        let near = merged
+            .iter()
+            .any(|m| m.0 - p.y <= grown(tol, m.2) && p.y - m.1 <= grown(tol, m.3));
+        return if near {
+            Ok(())
+        } else {
+            Err(format!("seen, farther than {tol} from {merged:?}"))
+        };
+    };
+    let (dl, dh) = (p.y - lo, hi - p.y);
+    let allowed = |s: f64| grown(shallow, s);
+    if dl > allowed(sl) && dh > allowed(sh) {
+        return Err(format!(
+            "{dl} below {lo} and {dh} above {hi}: deeper than {shallow}"
+        ));
+    }
+    Ok(())
+}
