@@ -55,14 +55,16 @@ use reference::{Class, Model, Verdict};
 /// The pieces the engine gives one line, each with its kind.
 pub type Pieces = Vec<(Vec<DVec2>, Kind)>;
 
-/// Runs the engine over `lines` exactly as `scene::remove_hidden` does, keeping every
-/// line's pieces.
-pub fn run_engine(lines: &[Line], tol: f64) -> Vec<Pieces> {
-    let mut engine = Horizon::new(tol);
+/// Runs `engine` over `lines` exactly as `scene::remove_hidden` does (each anchor made when
+/// a line first names it), handing `visit` each line's pieces as they come.
+pub fn each_line(
+    lines: &[Line],
+    mut engine: Horizon,
+    mut visit: impl FnMut(usize, &Line, &PieceBuf) -> Result<(), String>,
+) -> Result<(), String> {
     let mut anchors: Vec<Option<Option<Anchor>>> = vec![None; lines.len()];
-    let mut out = Vec::with_capacity(lines.len());
     let mut buf = PieceBuf::default();
-    for line in lines {
+    for (i, line) in lines.iter().enumerate() {
         for &a in &line.anchors {
             if anchors[a].is_none() {
                 anchors[a] = Some(Anchor::new(&lines[a].points));
@@ -75,13 +77,25 @@ pub fn run_engine(lines: &[Line], tol: f64) -> Vec<Pieces> {
             .collect();
         buf.clear();
         engine.process_into(&line.points, &list, &mut buf, None);
+        visit(i, line, &buf)?;
+    }
+    Ok(())
+}
+
+/// Runs the engine over `lines` exactly as `scene::remove_hidden` does, keeping every
+/// line's pieces.
+pub fn run_engine(lines: &[Line], tol: f64) -> Vec<Pieces> {
+    let mut out = Vec::with_capacity(lines.len());
+    each_line(lines, Horizon::new(tol), |_, _, buf| {
         out.push(
             buf.pieces()
                 .zip(buf.kinds.iter().copied())
                 .map(|(p, k)| (p.to_vec(), k))
                 .collect(),
         );
-    }
+        Ok(())
+    })
+    .expect("collecting pieces cannot fail");
     out
 }
 
@@ -409,23 +423,9 @@ pub fn check_reach(
 ) -> Result<usize, String> {
     let mut engine = Horizon::new(tol);
     engine.set_shallow(set);
-    let mut anchors: Vec<Option<Option<Anchor>>> = vec![None; lines.len()];
-    let mut buf = PieceBuf::default();
     let mut model = Model::default();
     let mut checked = 0;
-    for (i, line) in lines.iter().enumerate() {
-        for &a in &line.anchors {
-            if anchors[a].is_none() {
-                anchors[a] = Some(Anchor::new(&lines[a].points));
-            }
-        }
-        let list: Vec<&Anchor> = line
-            .anchors
-            .iter()
-            .filter_map(|&a| anchors[a].as_ref().and_then(|x| x.as_ref()))
-            .collect();
-        buf.clear();
-        engine.process_into(&line.points, &list, &mut buf, None);
+    each_line(lines, engine, |i, line, buf| {
         for (n, (piece, r)) in buf.pieces().zip(&buf.reach).enumerate() {
             let ends = [(piece[0], piece[1], r[0]), {
                 let k = piece.len();
@@ -443,8 +443,8 @@ pub fn check_reach(
         let own: Vec<&[DVec2]> = line.anchors.iter().map(|&a| &lines[a].points[..]).collect();
         model
             .add(i, &line.points, &own)
-            .map_err(|e| format!("line {i}: {e}"))?;
-    }
+            .map_err(|e| format!("line {i}: {e}"))
+    })?;
     Ok(checked)
 }
 
