@@ -1520,7 +1520,7 @@ fn anchor_value(anchor: &[DVec2], x: f64) -> Option<f64> {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Anchor<'a> {
     /// Borrowed when the line is already finite and strictly increasing in X.
-    pts: std::borrow::Cow<'a, [DVec2]>,
+    pts: Points<'a>,
     /// Identifier of its first segment (see [`fresh_ids`]).
     id: u64,
 }
@@ -1536,7 +1536,7 @@ impl<'a> Anchor<'a> {
         {
             return Some(Anchor {
                 id: fresh_ids(line.len()),
-                pts: std::borrow::Cow::Borrowed(line),
+                pts: Points::Borrowed(line),
             });
         }
         // A finite line that runs right to left (a strip piece, say): what the general
@@ -1547,7 +1547,12 @@ impl<'a> Anchor<'a> {
         {
             return Some(Anchor {
                 id: fresh_ids(line.len()),
-                pts: std::borrow::Cow::Owned(line.iter().rev().copied().collect()),
+                // A strip piece is one segment: kept in place, not on the heap (a
+                // million of them at grid 1000).
+                pts: match line {
+                    &[a, b] => Points::Pair([b, a]),
+                    _ => Points::Owned(line.iter().rev().copied().collect()),
+                },
             });
         }
         // The runs of finite points (repeats dropped); a run of one point is a lone point
@@ -1580,8 +1585,27 @@ impl<'a> Anchor<'a> {
         }
         pts.windows(2).all(|w| w[1].x > w[0].x).then(|| Anchor {
             id: fresh_ids(pts.len()),
-            pts: std::borrow::Cow::Owned(pts),
+            pts: Points::Owned(pts),
         })
+    }
+}
+
+/// The points of an [`Anchor`].
+#[derive(Debug, Clone, PartialEq)]
+enum Points<'a> {
+    Borrowed(&'a [DVec2]),
+    Pair([DVec2; 2]),
+    Owned(Vec<DVec2>),
+}
+
+impl std::ops::Deref for Points<'_> {
+    type Target = [DVec2];
+    fn deref(&self) -> &[DVec2] {
+        match self {
+            Points::Borrowed(p) => p,
+            Points::Pair(p) => p,
+            Points::Owned(p) => p,
+        }
     }
 }
 
@@ -2024,6 +2048,23 @@ mod tests {
         }
         // Lone points only: no anchor at all.
         assert!(Anchor::new(&pl(&[(88.0, 0.0), (nan, nan), (86.0, 0.0)])).is_none());
+    }
+
+    #[test]
+    fn a_right_to_left_anchor_runs_left_to_right() {
+        let one = pl(&[(3.0, 1.0), (1.0, 2.0)]);
+        let two = pl(&[(3.0, 1.0), (2.0, 5.0), (1.0, 2.0)]);
+        for line in [one, two] {
+            let a = Anchor::new(&line).expect("monotone");
+            let back: Vec<DVec2> = line.iter().rev().copied().collect();
+            assert_eq!(&a.pts[..], &back[..]);
+            // The same strip as the line given left to right.
+            let mut h = Horizon::new(0.01);
+            h.process(&back, None);
+            h.process(&pl(&[(1.0, 0.0), (3.0, 0.0)]), Some(&a));
+            assert_eq!(h.covered_at(1.0), vec![(0.0, 2.0)]);
+            assert_eq!(h.covered_at(3.0), vec![(0.0, 1.0)]);
+        }
     }
 
     #[test]
