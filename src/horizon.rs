@@ -870,7 +870,7 @@ impl Horizon {
             };
             debug_assert!(v > u, "sweep must advance: {u} -> {v}");
 
-            let inputs = Inputs {
+            let inputs = || Inputs {
                 line,
                 line_id,
                 anchor,
@@ -879,9 +879,14 @@ impl Horizon {
                 epoch,
             };
             if !line_here {
-                bands.clear();
-                bands.extend((0..group.len() as u32).map(old_band));
-                emit.push(u, v, bands, &inputs, left);
+                if let [r] = group.as_slice() {
+                    let ends = (r.lo(u), r.hi(u), r.lo(v), r.hi(v));
+                    emit.push_one((u, v), (Lin::lo_of(r), Lin::hi_of(r)), ends, epoch, left);
+                } else {
+                    bands.clear();
+                    bands.extend((0..group.len() as u32).map(old_band));
+                    emit.push(u, v, bands, &inputs(), left);
+                }
                 u = v;
                 continue;
             }
@@ -902,7 +907,8 @@ impl Horizon {
                     if let Some(iv) = deeper_than(r, depth, (u, v, pu, pv), (lu, lv, hu, hv)) {
                         pieces.deep(iv);
                     }
-                    emit.push(u, v, &[old_band(0)], &inputs, left);
+                    let (lo, hi) = (Lin::lo_of(r), Lin::hi_of(r));
+                    emit.push_one((u, v), (lo, hi), (lu, hu, lv, hv), epoch, left);
                     u = v;
                     continue;
                 }
@@ -914,7 +920,6 @@ impl Horizon {
                 let v_is_vertex = v == line[j + 1].x;
                 let at_u = DVec2::new(u, pu);
                 let at_v = DVec2::new(v, pv);
-                let j32 = j as u32;
                 // These decide by the tolerance alone, not by rounding (see [`touch`]), to
                 // stay cheap: with a tolerance below the rounding, a line within rounding of
                 // the bound can become the bound here where the general path would keep the
@@ -922,25 +927,20 @@ impl Horizon {
                 // merged stays.
                 if q_in && pu < lu && pv < lv && (lu - pu > el || lv - pv > el) {
                     pieces.add(at_u, at_v, true, !v_is_vertex, Kind::Visible);
-                    let band = OutBand {
-                        lo: Src::Line(j32),
-                        hi: Src::Old { r: 0, hi: true },
-                    };
-                    emit.push(u, v, &[band], &inputs, left);
+                    let lo = seg_lin(line, j, line_id);
+                    emit.push_one((u, v), (lo, Lin::hi_of(r)), (pu, hu, pv, hv), epoch, left);
                     u = v;
                     continue;
                 }
                 if q_in && pu > hu && pv > hv && (pu - hu > eh || pv - hv > eh) {
                     pieces.add(at_u, at_v, true, !v_is_vertex, Kind::Underside);
-                    let band = OutBand {
-                        lo: Src::Old { r: 0, hi: false },
-                        hi: Src::Line(j32),
-                    };
-                    emit.push(u, v, &[band], &inputs, left);
+                    let hi = seg_lin(line, j, line_id);
+                    emit.push_one((u, v), (Lin::lo_of(r), hi), (lu, pu, lv, pv), epoch, left);
                     u = v;
                     continue;
                 }
             }
+            let inputs = inputs();
             // Split [u, v] where the line or the anchor crosses a bound or each other, so
             // that the order of everything is fixed inside each sub-interval. Only where
             // they are apart by more than rounding at both ends: a "crossing" of two
@@ -1623,6 +1623,28 @@ impl Lin {
     fn at(&self, x: f64) -> f64 {
         lerp(self.x0, self.x1, self.v0, self.v1, x)
     }
+
+    /// The lower bound of `r`, as [`Inputs::lin`] resolves it.
+    fn lo_of(r: &Rec) -> Lin {
+        Lin {
+            x0: r.x0,
+            v0: r.lo0,
+            x1: r.x1,
+            v1: r.lo1,
+            id: r.lo_id,
+        }
+    }
+
+    /// The upper bound of `r`.
+    fn hi_of(r: &Rec) -> Lin {
+        Lin {
+            x0: r.x0,
+            v0: r.hi0,
+            x1: r.x1,
+            v1: r.hi1,
+            id: r.hi_id,
+        }
+    }
 }
 
 impl Inputs<'_> {
@@ -1673,9 +1695,51 @@ struct Emitter {
     /// The epoch of the inputs `bands` were last resolved from.
     epoch: u64,
     open: bool,
+    /// The open slab's one band's values at `x1`, where the caller of
+    /// [`Emitter::push_one`] had them already: what `flush` would interpolate.
+    end: Option<(f64, f64)>,
 }
 
 impl Emitter {
+    /// [`Emitter::push`] of one band whose bounds the caller resolved already: `lo` and
+    /// `hi`, with their values at `s` and at `t` as [`Lin::at`] gives them, from inputs of
+    /// `epoch`. The common steps of a sweep are one band: this spares resolving its
+    /// sources again and interpolating at both ends.
+    fn push_one(
+        &mut self,
+        (s, t): (f64, f64),
+        (lo, hi): (Lin, Lin),
+        (lo_s, hi_s, lo_t, hi_t): (f64, f64, f64, f64),
+        epoch: u64,
+        left: &mut Vec<Rec>,
+    ) {
+        if self.open
+            && self.x1 == s
+            && self.bands.len() == 1
+            && self.bands[0].0.id == lo.id
+            && self.bands[0].1.id == hi.id
+        {
+            self.x1 = t;
+            // As in `push`; within one epoch the copies are identical, so the values at
+            // `t` are theirs either way.
+            if epoch != self.epoch {
+                self.epoch = epoch;
+                self.bands[0].0 = lo;
+                self.bands[0].1 = hi;
+            }
+            self.end = Some((lo_t, hi_t));
+            return;
+        }
+        self.flush(left);
+        self.open = true;
+        self.epoch = epoch;
+        self.x0 = s;
+        self.x1 = t;
+        self.bands.clear();
+        self.bands.push((lo, hi, lo_s, hi_s));
+        self.end = Some((lo_t, hi_t));
+    }
+
     fn push(&mut self, s: f64, t: f64, bands: &[OutBand], inp: &Inputs, left: &mut Vec<Rec>) {
         if bands.is_empty() {
             self.flush(left);
@@ -1689,6 +1753,7 @@ impl Emitter {
                 .iter()
                 .zip(bands)
                 .all(|(a, b)| a.0.id == inp.id(b.lo) && a.1.id == inp.id(b.hi));
+        self.end = None;
         if same {
             self.x1 = t;
             // Same segments; within one epoch the copies are identical, and across epochs
@@ -1717,8 +1782,9 @@ impl Emitter {
 
     fn flush(&mut self, left: &mut Vec<Rec>) {
         if self.open {
+            let end = self.end.take();
             for &(lo, hi, lo0, hi0) in &self.bands {
-                let (lo1, hi1) = (lo.at(self.x1), hi.at(self.x1));
+                let (lo1, hi1) = end.unwrap_or_else(|| (lo.at(self.x1), hi.at(self.x1)));
                 left.push(Rec {
                     x0: self.x0,
                     x1: self.x1,
@@ -2048,6 +2114,68 @@ mod tests {
         }
         // Lone points only: no anchor at all.
         assert!(Anchor::new(&pl(&[(88.0, 0.0), (nan, nan), (86.0, 0.0)])).is_none());
+    }
+
+    #[test]
+    fn push_one_writes_what_push_writes() {
+        let line = pl(&[(5.0, 3.0), (6.0, 1.0)]);
+        let a = Rec {
+            x0: 0.0,
+            x1: 4.0,
+            lo0: 0.5,
+            lo1: 2.5,
+            hi0: 5.0,
+            hi1: 4.0,
+            lo_id: 10,
+            hi_id: 11,
+        };
+        // A second copy of the same segments read in a later epoch, and another slab.
+        let b = Rec {
+            x0: 4.0,
+            x1: 6.0,
+            lo0: 2.5,
+            lo1: 3.5,
+            hi0: 4.0,
+            hi1: 3.5,
+            ..a
+        };
+        let c = Rec { lo_id: 12, ..b };
+        let line_band = OutBand {
+            lo: Src::Line(0),
+            hi: Src::Old { r: 0, hi: true },
+        };
+        // (interval, slab read, epoch, whether the line is the lower bound)
+        let steps = [
+            ((0.0, 1.0), a, 1, false),
+            ((1.0, 2.5), a, 1, false),
+            ((2.5, 4.0), a, 1, false),
+            ((4.0, 5.0), b, 2, false),
+            ((5.0, 5.5), c, 3, true),
+            ((5.5, 6.0), c, 3, true),
+        ];
+        let (mut by_push, mut by_one) = (Vec::new(), Vec::new());
+        let (mut e1, mut e2) = (Emitter::default(), Emitter::default());
+        for ((s, t), r, epoch, lined) in steps {
+            let group = [r];
+            let inp = Inputs {
+                line: &line,
+                line_id: 20,
+                anchor: &[],
+                anchor_id: 0,
+                group: &group,
+                epoch,
+            };
+            let band = if lined { line_band } else { old_band(0) };
+            e1.push(s, t, &[band], &inp, &mut by_push);
+            let (lo, hi) = (inp.lin(band.lo), inp.lin(band.hi));
+            let ends = (lo.at(s), hi.at(s), lo.at(t), hi.at(t));
+            e2.push_one((s, t), (lo, hi), ends, epoch, &mut by_one);
+        }
+        e1.flush(&mut by_push);
+        e2.flush(&mut by_one);
+        // One slab across the epochs, one along the line.
+        assert_eq!(by_push.len(), 2, "{by_push:?}");
+        assert_eq!(by_push, by_one);
     }
 
     #[test]
