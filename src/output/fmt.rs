@@ -71,6 +71,27 @@ const ZERO: Formatted = Formatted::Stack {
     start: STACK_LEN - 1,
 };
 
+/// 2^52: from here on every `f64` is an integer, so rounding leaves it as it is.
+const INTEGRAL_FROM: f64 = 4_503_599_627_370_496.0;
+
+/// `x.round()` (halves away from zero), bit for bit, without the call: on targets
+/// without SSE4.1 `f64::round` is a library routine, and the writers round two numbers
+/// for every point they write.
+pub(crate) fn round_half_away(x: f64) -> f64 {
+    let a = x.abs();
+    // Also NaN and the infinities, which `round` returns as they are.
+    if !(a < INTEGRAL_FROM) {
+        return x;
+    }
+    // Below 2^52 the truncation fits an i64 and converts back exactly, and `a - t` is
+    // exact (Sterbenz: t ≤ a < 2t, or t is 0), so the comparison with one half decides
+    // the rounding exactly as `round` does.
+    let t = a as i64 as f64;
+    let r = if a - t >= 0.5 { t + 1.0 } else { t };
+    // `round` keeps the sign, also of a zero: -0.3 rounds to -0.
+    r.copysign(x)
+}
+
 fn format_fixed(v: f64, decimals: u32) -> Formatted {
     debug_assert!(v.is_finite(), "non-finite number {v} reached a writer");
     if !v.is_finite() {
@@ -81,7 +102,7 @@ fn format_fixed(v: f64, decimals: u32) -> Formatted {
         // 1.0005 → 1.001, although that double is a hair below the tie and std's
         // exact-binary rounding prints 1.000. The cost, an error of a few ulps near
         // ties, is far below the last printed decimal.
-        let scaled = (v.abs() * POW10[decimals as usize] as f64).round();
+        let scaled = round_half_away(v.abs() * POW10[decimals as usize] as f64);
         if scaled < EXACT_LIMIT {
             return scaled_digits(scaled as u64, v < 0.0, decimals);
         }
@@ -147,13 +168,9 @@ pub fn write_fixed(w: &mut impl Write, v: f64, decimals: u32) -> io::Result<()> 
 
 /// Appends `v` formatted as by [`write_fixed`] to `out`; for writers that build strings.
 pub fn push_fixed(out: &mut String, v: f64, decimals: u32) {
-    // The bytes are ASCII, so each byte is its own char.
-    out.extend(
-        format_fixed(v, decimals)
-            .as_bytes()
-            .iter()
-            .map(|&b| char::from(b)),
-    );
+    // One copy of the ASCII bytes rather than a push per char.
+    let number = format_fixed(v, decimals);
+    out.push_str(std::str::from_utf8(number.as_bytes()).expect("formatted numbers are ASCII"));
 }
 
 /// `v` formatted as by [`write_fixed`].
@@ -305,6 +322,36 @@ mod tests {
     }
 
     #[test]
+    fn round_half_away_is_round() {
+        let cases = [
+            0.0,
+            -0.0,
+            0.3,
+            -0.3,
+            0.5,
+            -0.5,
+            1.5,
+            2.5,
+            -2.5,
+            0.499_999_999_999_999_94,
+            -0.499_999_999_999_999_94,
+            4_503_599_627_370_495.5,
+            -4_503_599_627_370_495.5,
+            INTEGRAL_FROM,
+            INTEGRAL_FROM - 1.0,
+            1e300,
+            f64::MIN_POSITIVE,
+            f64::MAX,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        ];
+        for v in cases {
+            assert_eq!(round_half_away(v).to_bits(), v.round().to_bits(), "{v}");
+        }
+        assert!(round_half_away(f64::NAN).is_nan());
+    }
+
+    #[test]
     fn write_fixed_matches_fixed() {
         let mut out = Vec::new();
         write_fixed(&mut out, -12.3456, 3).unwrap();
@@ -402,6 +449,20 @@ mod tests {
             let back: f64 = s.parse().unwrap();
             prop_assert_eq!(back, if v == 0.0 { 0.0 } else { v });
             prop_assert!(serde_json::from_str::<serde_json::Value>(&s).is_ok(), "{}", s);
+        }
+
+        #[test]
+        fn round_half_away_matches_round_bitwise(
+            v in prop_oneof![
+                finite(),
+                // Halves and their neighbours, where rounding is decided.
+                (-1_000_000i64..1_000_000, -2i64..=2).prop_map(|(i, ulps)| {
+                    let h = i as f64 + 0.5;
+                    f64::from_bits((h.to_bits() as i64 + ulps) as u64)
+                }),
+            ]
+        ) {
+            prop_assert_eq!(round_half_away(v).to_bits(), v.round().to_bits(), "{}", v);
         }
 
         #[test]

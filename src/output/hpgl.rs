@@ -236,8 +236,9 @@ fn to_units(mm: f64, per_mm: f64) -> i64 {
         mm.is_finite(),
         "non-finite coordinate {mm} reached a writer"
     );
-    // Page coordinates are bounded by the page, so the cast never saturates.
-    (mm * per_mm).round() as i64
+    // Page coordinates are bounded by the page, so the cast never saturates. The
+    // formatter's rounding is `round` bit for bit, without its call per coordinate.
+    fmt::round_half_away(mm * per_mm) as i64
 }
 
 fn write_pair(out: &mut Vec<u8>, (x, y): (i64, i64)) -> io::Result<()> {
