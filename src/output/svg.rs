@@ -1,8 +1,12 @@
 //! The drawing as SVG: a millimetre page, one layer per pen, one `<path>` per stroke.
 //!
-//! The document structure comes from the `svg` crate, but every `d` string is built here
-//! from the `f64` page coordinates through [`fmt`]: the crate's path data is `f32`,
-//! which would lose precision on large pages and print numbers in its own way.
+//! The document is written straight to the writer: its structure is fixed and small
+//! (the root, one group per pen, one path per stroke), so building it as a tree first
+//! (as the `svg` crate did, with every attribute value copied, sorted and escaped)
+//! only cost time and memory. The bytes are those that crate printed: attributes in
+//! name order, each element on its own line, an empty group closed as `<g …/>`. No
+//! value written needs escaping (numbers, colours and fixed names only). Every `d`
+//! string is built here from the `f64` page coordinates through [`fmt`].
 //!
 //! Each pen is a group `<g inkscape:groupmode="layer" inkscape:label="N">`, the form
 //! vpype and the AxiDraw tools read as layer N. The stroke style sits once on each layer
@@ -10,9 +14,6 @@
 //! `M10,20L11,21 12,22`; nothing else is written.
 
 use std::io::{self, Write};
-
-use svg::node::element::{Group, Path};
-use svg::Document;
 
 use super::fmt::{self, SVG_DECIMALS};
 use crate::strokes::Plan;
@@ -28,70 +29,88 @@ pub fn write(drawing: &Drawing, w: &mut impl Write) -> io::Result<()> {
 
 /// Writes the strokes of `plan` as a standalone SVG document to `w`.
 pub fn write_plan(drawing: &Drawing, plan: &Plan, w: &mut impl Write) -> io::Result<()> {
-    let width = fmt::fixed(drawing.page.width, SVG_DECIMALS);
-    let height = fmt::fixed(drawing.page.height, SVG_DECIMALS);
-    let mut document = Document::new()
-        .set("xmlns", "http://www.w3.org/2000/svg")
-        .set(
-            "xmlns:inkscape",
-            "http://www.inkscape.org/namespaces/inkscape",
-        )
-        .set("width", format!("{width}mm"))
-        .set("height", format!("{height}mm"))
-        .set("viewBox", format!("0 0 {width} {height}"));
-    // The path data of every stroke, formatted in parallel (each on its own, so the
+    // The path elements of every stroke, formatted in parallel (each on its own, so the
     // bytes are the same with any threads). A lone moveto draws nothing, so a run with
     // fewer than two points would only add bytes.
-    let mut data: Vec<Option<String>> = {
+    let mut elements: Vec<Option<Vec<u8>>> = {
         use rayon::prelude::*;
         plan.strokes
             .par_iter()
-            .map(|s| (s.points.len() >= 2).then(|| path_data(&s.points)))
+            .map(|s| (s.points.len() >= 2).then(|| path_element(&s.points)))
             .collect()
     };
+    let mut head = Vec::with_capacity(256);
+    head.extend_from_slice(b"<svg height=\"");
+    fmt::write_fixed(&mut head, drawing.page.height, SVG_DECIMALS)?;
+    head.extend_from_slice(b"mm\" viewBox=\"0 0 ");
+    fmt::write_fixed(&mut head, drawing.page.width, SVG_DECIMALS)?;
+    head.push(b' ');
+    fmt::write_fixed(&mut head, drawing.page.height, SVG_DECIMALS)?;
+    head.extend_from_slice(b"\" width=\"");
+    fmt::write_fixed(&mut head, drawing.page.width, SVG_DECIMALS)?;
+    head.extend_from_slice(
+        b"mm\" xmlns=\"http://www.w3.org/2000/svg\" \
+          xmlns:inkscape=\"http://www.inkscape.org/namespaces/inkscape\">",
+    );
+    w.write_all(&head)?;
     let pens = plan.pens();
     let pens = if pens.is_empty() { vec![1] } else { pens };
     for pen in pens {
-        let mut group = Group::new()
-            .set("inkscape:groupmode", "layer")
-            .set("inkscape:label", pen.to_string())
-            .set("id", format!("layer{pen}"))
-            .set("fill", "none")
-            .set("stroke", COLOURS[(pen as usize - 1) % COLOURS.len()])
-            .set("stroke-width", fmt::fixed(drawing.pen_width, SVG_DECIMALS))
-            .set("stroke-linecap", "round")
-            .set("stroke-linejoin", "round");
-        for (stroke, d) in plan.strokes.iter().zip(data.iter_mut()) {
+        head.clear();
+        head.extend_from_slice(b"\n<g fill=\"none\" id=\"layer");
+        fmt::write_int(&mut head, i64::from(pen))?;
+        head.extend_from_slice(b"\" inkscape:groupmode=\"layer\" inkscape:label=\"");
+        fmt::write_int(&mut head, i64::from(pen))?;
+        head.extend_from_slice(b"\" stroke=\"");
+        head.extend_from_slice(COLOURS[(pen as usize - 1) % COLOURS.len()].as_bytes());
+        head.extend_from_slice(
+            b"\" stroke-linecap=\"round\" stroke-linejoin=\"round\" stroke-width=\"",
+        );
+        fmt::write_fixed(&mut head, drawing.pen_width, SVG_DECIMALS)?;
+        head.extend_from_slice(b"\"");
+        w.write_all(&head)?;
+        // A group without paths is closed at once, `<g …/>`; otherwise `>`, one path a
+        // line, and `</g>` on a line of its own.
+        let mut empty = true;
+        for (stroke, element) in plan.strokes.iter().zip(elements.iter_mut()) {
             if stroke.pen != pen {
                 continue;
             }
-            if let Some(d) = d.take() {
-                group = group.add(Path::new().set("d", d));
+            if let Some(element) = element.take() {
+                w.write_all(if empty { b">\n" } else { b"\n" })?;
+                w.write_all(&element)?;
+                empty = false;
             }
         }
-        document = document.add(group);
+        w.write_all(if empty { b"/>" } else { b"\n</g>" })?;
     }
-    w.write_all(document.to_string().as_bytes())?;
-    w.write_all(b"\n")?;
+    w.write_all(b"\n</svg>\n")?;
     w.flush()
 }
 
-/// `M x,y L x,y x,y …` without optional whitespace: after `L` further pairs are implicit
-/// linetos, so each needs only a separating space.
-fn path_data(points: &[glam::DVec2]) -> String {
+/// `<path d="M x,y L x,y x,y …"/>` without optional whitespace: after `L` further pairs
+/// are implicit linetos, so each needs only a separating space.
+fn path_element(points: &[glam::DVec2]) -> Vec<u8> {
     // About 16 bytes a point for typical page coordinates; one allocation per path.
-    let mut d = String::with_capacity(points.len() * 16 + 2);
+    let mut d = Vec::with_capacity(points.len() * 16 + 16);
+    d.extend_from_slice(b"<path d=\"");
     for (i, p) in points.iter().enumerate() {
-        match i {
-            0 => d.push('M'),
-            1 => d.push('L'),
-            _ => d.push(' '),
-        }
-        fmt::push_fixed(&mut d, p.x, SVG_DECIMALS);
-        d.push(',');
-        fmt::push_fixed(&mut d, p.y, SVG_DECIMALS);
+        d.push(match i {
+            0 => b'M',
+            1 => b'L',
+            _ => b' ',
+        });
+        push_number(&mut d, p.x);
+        d.push(b',');
+        push_number(&mut d, p.y);
     }
+    d.extend_from_slice(b"\"/>");
     d
+}
+
+/// Appends a page coordinate to `d`.
+fn push_number(d: &mut Vec<u8>, v: f64) {
+    fmt::write_fixed(d, v, SVG_DECIMALS).expect("writing to a Vec cannot fail");
 }
 
 #[cfg(test)]
@@ -222,6 +241,48 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn exact_document_with_layers() {
+        // The layout the `svg` crate printed, which outputs made before the direct
+        // writer have: attributes in name order, one element a line, and a layer whose
+        // strokes are all too short to draw closed as an empty element.
+        let d = drawing(vec![]);
+        let stroke = |pen, pts: &[(f64, f64)]| crate::strokes::Stroke {
+            pen,
+            points: pts.iter().map(|&(x, y)| DVec2::new(x, y)).collect(),
+        };
+        let plan = Plan {
+            strokes: vec![
+                stroke(1, &[(1.0, 2.0), (3.0, 4.5)]),
+                stroke(1, &[(5.0, 6.0), (7.0, 8.0), (9.25, 10.0)]),
+                stroke(2, &[(1.0, 1.0)]),
+                stroke(3, &[(0.0005, -0.0004), (210.0, 297.0)]),
+            ],
+            ..Plan::default()
+        };
+        let mut out = Vec::new();
+        write_plan(&d, &plan, &mut out).unwrap();
+        let layer = |pen: u32, colour: &str| {
+            format!(
+                "<g fill=\"none\" id=\"layer{pen}\" inkscape:groupmode=\"layer\" \
+                 inkscape:label=\"{pen}\" stroke=\"{colour}\" stroke-linecap=\"round\" \
+                 stroke-linejoin=\"round\" stroke-width=\"0.35\""
+            )
+        };
+        let expected = format!(
+            "<svg height=\"297mm\" viewBox=\"0 0 210 297\" width=\"210mm\" \
+             xmlns=\"http://www.w3.org/2000/svg\" \
+             xmlns:inkscape=\"http://www.inkscape.org/namespaces/inkscape\">\n\
+             {}>\n<path d=\"M1,2L3,4.5\"/>\n<path d=\"M5,6L7,8 9.25,10\"/>\n</g>\n\
+             {}/>\n\
+             {}>\n<path d=\"M0.001,0L210,297\"/>\n</g>\n</svg>\n",
+            layer(1, "black"),
+            layer(2, "#1f5fbf"),
+            layer(3, "#9a9a9a"),
+        );
+        assert_eq!(String::from_utf8(out).unwrap(), expected);
     }
 
     #[test]
