@@ -80,7 +80,7 @@ const INTEGRAL_FROM: f64 = 4_503_599_627_370_496.0;
 pub(crate) fn round_half_away(x: f64) -> f64 {
     let a = x.abs();
     // Also NaN and the infinities, which `round` returns as they are.
-    if !(a < INTEGRAL_FROM) {
+    if a >= INTEGRAL_FROM || a.is_nan() {
         return x;
     }
     // Below 2^52 the truncation fits an i64 and converts back exactly, and `a - t` is
