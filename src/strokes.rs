@@ -9,7 +9,8 @@
 //! cut pen-up travel: greedy nearest end, then a bounded 2-opt pass. Everything is
 //! deterministic: the same drawing gives the same plan.
 
-use std::collections::{HashMap, HashSet};
+use std::borrow::Cow;
+use std::collections::HashMap;
 use std::hash::{BuildHasherDefault, Hasher};
 
 use glam::DVec2;
@@ -189,7 +190,10 @@ pub fn pens(style: &Style) -> [Option<u32>; 3] {
 pub fn plan(paths: &[Path], style: &Style, start: DVec2) -> Plan {
     let [pv, pu, ph] = pens(style);
     let res = style.resolution;
-    let mut runs: Vec<Stroke> = Vec::new();
+    // The runs of the drawing are only read: a run that is not cut into dashes nor
+    // joined to another is borrowed all the way to simplification, which makes the
+    // stroke's own points, so the drawing's points are never copied as a whole.
+    let mut runs: Vec<(u32, Cow<'_, [DVec2]>)> = Vec::new();
     // Dash phase carried along each curve across its hidden pieces.
     let mut phase: HashMap<(Family, u64), f64> = HashMap::new();
     for p in paths {
@@ -208,36 +212,34 @@ pub fn plan(paths: &[Path], style: &Style, start: DVec2) -> Plan {
             Some(pat) => {
                 let ph = phase.entry((p.family, p.at.to_bits())).or_insert(0.0);
                 for d in dashes(&p.points, pat, ph) {
-                    runs.push(Stroke { pen, points: d });
+                    runs.push((pen, Cow::Owned(d)));
                 }
             }
-            None => runs.push(Stroke {
-                pen,
-                points: p.points.clone(),
-            }),
+            None => runs.push((pen, Cow::Borrowed(&p.points))),
         }
     }
     let mut out = Plan::default();
     let mut at = start;
-    let mut pen_list: Vec<u32> = runs.iter().map(|r| r.pen).collect();
+    let mut pen_list: Vec<u32> = runs.iter().map(|r| r.0).collect();
     pen_list.sort_unstable();
     pen_list.dedup();
     for pen in pen_list {
-        // Each run is of one pen: move its points out rather than copy them.
-        let mut of_pen: Vec<Vec<DVec2>> = runs
+        // Each run is of one pen: move it out rather than copy it.
+        let mut of_pen: Vec<Cow<'_, [DVec2]>> = runs
             .iter_mut()
-            .filter(|r| r.pen == pen)
-            .map(|r| std::mem::take(&mut r.points))
+            .filter(|r| r.0 == pen)
+            .map(|r| std::mem::take(&mut r.1))
             .collect();
         // Repeats go first, so that a run and its double are not joined into one stroke
         // that goes there and back.
         dedupe(&mut of_pen, res);
-        let mut strokes = join(of_pen);
+        let joined = join(of_pen);
         // Each stroke is simplified on its own: in parallel, the same whatever the threads.
-        {
+        let mut strokes: Vec<Vec<DVec2>> = {
             use rayon::prelude::*;
-            strokes.par_iter_mut().for_each(|s| *s = simplify(s, res));
-        }
+            joined.par_iter().map(|s| simplify(s, res)).collect()
+        };
+        drop(joined);
         strokes.retain(|s| length(s) >= res);
         let ordered = order(strokes, at);
         for s in ordered {
@@ -307,11 +309,13 @@ pub fn dashes(points: &[DVec2], (on, off): (f64, f64), phase: &mut f64) -> Vec<V
     out
 }
 
-/// Joins polylines that meet end to end (within 1 nm) into longer ones.
-fn join(mut lines: Vec<Vec<DVec2>>) -> Vec<Vec<DVec2>> {
+/// Joins polylines that meet end to end (within 1 nm) into longer ones; a line joined to
+/// none is passed on as it came (borrowed or not).
+fn join<'a>(mut lines: Vec<Cow<'a, [DVec2]>>) -> Vec<Cow<'a, [DVec2]>> {
     const Q: f64 = 1e6; // 1 nm cells
     let key = |p: DVec2| ((p.x * Q).round() as i64, (p.y * Q).round() as i64);
     let mut ends: HashMap<(i64, i64), Vec<(usize, bool)>, FastBuild> = HashMap::default();
+    ends.reserve(2 * lines.len());
     for (i, l) in lines.iter().enumerate() {
         ends.entry(key(l[0])).or_default().push((i, false));
         ends.entry(key(l[l.len() - 1])).or_default().push((i, true));
@@ -327,34 +331,60 @@ fn join(mut lines: Vec<Vec<DVec2>>) -> Vec<Vec<DVec2>> {
         }
         None
     };
+    // The far end of line `j` when it is met at its end (`at_end`) or at its start.
+    let far = |l: &[DVec2], at_end: bool| if at_end { l[0] } else { l[l.len() - 1] };
     let mut out = Vec::new();
+    let (mut forward, mut backward) = (Vec::new(), Vec::new());
     for i in 0..lines.len() {
         if used[i] {
             continue;
         }
         used[i] = true;
-        // A line is read no more once it is used: its points can be moved.
-        let mut chain: Vec<DVec2> = std::mem::take(&mut lines[i]);
-        // Forward from the end, then backward from the start.
-        while let Some((j, at_end)) = take(chain[chain.len() - 1], &mut used) {
+        // A line is read no more once it is used: it can be moved.
+        let first = std::mem::take(&mut lines[i]);
+        // Forward from the end, then backward from the start: first the lines are found
+        // (in the order, and so with the choices, of a chain grown one line at a time),
+        // then the chain is assembled once, rather than copied at every line put in
+        // front of it.
+        forward.clear();
+        backward.clear();
+        let mut end = first[first.len() - 1];
+        while let Some((j, at_end)) = take(end, &mut used) {
+            forward.push((j, at_end));
+            end = far(&lines[j], at_end);
+        }
+        let mut start = first[0];
+        while let Some((j, at_end)) = take(start, &mut used) {
+            backward.push((j, at_end));
+            start = far(&lines[j], at_end);
+        }
+        if forward.is_empty() && backward.is_empty() {
+            out.push(first);
+            continue;
+        }
+        let pieces = forward.iter().chain(&backward);
+        let len = first.len() + pieces.map(|&(j, _)| lines[j].len() - 1).sum::<usize>();
+        let mut chain: Vec<DVec2> = Vec::with_capacity(len);
+        // The last line found in front comes first; each piece leaves out the point it
+        // shares with what follows it.
+        for &(j, at_end) in backward.iter().rev() {
+            let l = &lines[j];
+            if at_end {
+                chain.extend_from_slice(&l[..l.len() - 1]);
+            } else {
+                chain.extend(l[1..].iter().rev());
+            }
+        }
+        chain.extend_from_slice(&first);
+        for &(j, at_end) in &forward {
             let l = &lines[j];
             if at_end {
                 chain.extend(l.iter().rev().skip(1));
             } else {
-                chain.extend(l.iter().skip(1));
+                chain.extend_from_slice(&l[1..]);
             }
         }
-        while let Some((j, at_end)) = take(chain[0], &mut used) {
-            let l = &lines[j];
-            let mut head: Vec<DVec2> = if at_end {
-                l[..l.len() - 1].to_vec()
-            } else {
-                l[1..].iter().rev().copied().collect()
-            };
-            head.extend_from_slice(&chain);
-            chain = head;
-        }
-        out.push(chain);
+        out.push(Cow::Owned(chain));
     }
     out
 }
@@ -369,43 +399,113 @@ pub fn simplify(points: &[DVec2], tol: f64) -> Vec<DVec2> {
     let mut keep = vec![false; n];
     keep[0] = true;
     keep[n - 1] = true;
+    let mut kept = 2;
     let mut stack = vec![(0usize, n - 1)];
+    // Squared distances of the points of the current span, reused from span to span.
+    let mut squares = vec![0.0; n];
     while let Some((a, b)) = stack.pop() {
         let (pa, pb) = (points[a], points[b]);
-        let mut worst = (0.0, 0usize);
-        for (k, &p) in points.iter().enumerate().take(b).skip(a + 1) {
-            let d = crate::grid::distance_to_segment(p, pa, pb);
-            if d > worst.0 {
-                worst = (d, k);
+        // The distance of `grid::distance_to_segment`, computed the same way up to its
+        // final square root, in a loop without branches the compiler can vectorise.
+        let d = pb - pa;
+        let len2 = d.length_squared();
+        let span = &points[a + 1..b];
+        let sq = &mut squares[..span.len()];
+        if len2 > 0.0 {
+            for (s, &p) in sq.iter_mut().zip(span) {
+                let t = ((p - pa).dot(d) / len2).clamp(0.0, 1.0);
+                *s = (p - (pa + d * t)).length_squared();
+            }
+        } else {
+            for (s, &p) in sq.iter_mut().zip(span) {
+                *s = (p - pa).length_squared();
             }
         }
-        if worst.0 > tol {
-            keep[worst.1] = true;
-            stack.push((a, worst.1));
-            stack.push((worst.1, b));
+        // No point off the segment: the worst stays at zero (and at index 0, as in a
+        // scan from a worst of (0, 0)).
+        let (worst, worst_k) = farthest(sq).map_or((0.0, 0), |(w, k)| (w, a + 1 + k));
+        if worst > tol {
+            keep[worst_k] = true;
+            kept += 1;
+            stack.push((a, worst_k));
+            stack.push((worst_k, b));
         }
     }
-    points
-        .iter()
-        .zip(keep)
-        .filter_map(|(p, k)| k.then_some(*p))
-        .collect()
+    let mut out = Vec::with_capacity(kept);
+    out.extend(points.iter().zip(keep).filter_map(|(p, k)| k.then_some(*p)));
+    out
 }
+
+/// The largest of the square roots of `squares` and the first index where it is reached
+/// (`None` if none is positive): what a scan for the first strict maximum of the
+/// roots finds, without a root per element. The root is monotone, so the largest root
+/// is the root of the largest square (found with independent running maxima the
+/// processor overlaps); the first index where it is reached is looked for only when it
+/// matters, among the squares close to the largest (a square whose root ties with it is
+/// within a few ulps of it).
+fn farthest(squares: &[f64]) -> Option<(f64, usize)> {
+    let max = |m: f64, s: f64| if s > m { s } else { m };
+    let mut lanes = [0.0f64; 4];
+    let mut chunks = squares.chunks_exact(4);
+    for c in &mut chunks {
+        for (m, &s) in lanes.iter_mut().zip(c) {
+            *m = max(*m, s);
+        }
+    }
+    let top = chunks
+        .remainder()
+        .iter()
+        .fold(lanes.into_iter().fold(0.0, max), |m, &s| max(m, s));
+    if top <= 0.0 {
+        return None;
+    }
+    let root = top.sqrt();
+    let near = top * (1.0 - 1e-12);
+    // `top` itself is found if nothing before it ties.
+    let k = squares
+        .iter()
+        .position(|&s| s >= near && s.sqrt() == root)?;
+    Some((root, k))
+}
+
+/// What every repeat of a stroke shares with it: its number of points and its two ends
+/// (quantised, the smaller first).
+type Signature = (usize, (i64, i64), (i64, i64));
 
 /// Leaves out strokes that repeat another, point for point at the resolution, in either
 /// direction.
-fn dedupe(strokes: &mut Vec<Vec<DVec2>>, res: f64) {
+fn dedupe(strokes: &mut Vec<Cow<'_, [DVec2]>>, res: f64) {
     let q = |p: &DVec2| ((p.x / res).round() as i64, (p.y / res).round() as i64);
-    let mut seen: HashSet<Vec<(i64, i64)>, FastBuild> = HashSet::default();
-    strokes.retain(|s| {
-        let mut f: Vec<(i64, i64)> = s.iter().map(q).collect();
-        // The smaller of the two directions, compared as the slices would be, without
-        // making the reversed copy unless it is the one kept.
-        if f.iter().rev().lt(f.iter()) {
-            f.reverse();
+    // Equal at the resolution, in this direction or the other.
+    let same = |a: &[DVec2], b: &[DVec2]| {
+        a.len() == b.len()
+            && (a.iter().zip(b).all(|(u, v)| q(u) == q(v))
+                || a.iter().zip(b.iter().rev()).all(|(u, v)| q(u) == q(v)))
+    };
+    // A repeat has the same number of points and the same two ends, in some order: only
+    // strokes that agree in these are compared point for point, so a stroke unlike all
+    // others costs two quantised points, not all of its own. The kept strokes with each
+    // such signature, in order.
+    let mut kept: HashMap<Signature, Vec<usize>, FastBuild> = HashMap::default();
+    kept.reserve(strokes.len());
+    let mut keep = vec![true; strokes.len()];
+    for (i, s) in strokes.iter().enumerate() {
+        let signature = match (s.first(), s.last()) {
+            (Some(f), Some(l)) => {
+                let (f, l) = (q(f), q(l));
+                (s.len(), f.min(l), f.max(l))
+            }
+            _ => (0, (0, 0), (0, 0)),
+        };
+        let others = kept.entry(signature).or_default();
+        if others.iter().any(|&j| same(s, &strokes[j])) {
+            keep[i] = false;
+        } else {
+            others.push(i);
         }
-        seen.insert(f)
-    });
+    }
+    let mut keep = keep.into_iter();
+    strokes.retain(|_| keep.next().expect("one flag per stroke"));
 }
 
 /// Orders strokes (and turns them) to cut pen-up travel from `start`: nearest end first,
@@ -662,5 +762,202 @@ mod tests {
         ];
         let p = plan(&paths, &Style::default(), DVec2::ZERO);
         assert_eq!(p.strokes.len(), 2, "{:?}", p.strokes);
+    }
+
+    /// Douglas–Peucker as it was first written here: a root per point, the first strict
+    /// maximum wins. The fast `simplify` must keep exactly the same points.
+    fn simplify_reference(points: &[DVec2], tol: f64) -> Vec<DVec2> {
+        let n = points.len();
+        if n <= 2 {
+            return points.to_vec();
+        }
+        let mut keep = vec![false; n];
+        keep[0] = true;
+        keep[n - 1] = true;
+        let mut stack = vec![(0usize, n - 1)];
+        while let Some((a, b)) = stack.pop() {
+            let (pa, pb) = (points[a], points[b]);
+            let mut worst = (0.0, 0usize);
+            for (k, &p) in points.iter().enumerate().take(b).skip(a + 1) {
+                let d = crate::grid::distance_to_segment(p, pa, pb);
+                if d > worst.0 {
+                    worst = (d, k);
+                }
+            }
+            if worst.0 > tol {
+                keep[worst.1] = true;
+                stack.push((a, worst.1));
+                stack.push((worst.1, b));
+            }
+        }
+        points
+            .iter()
+            .zip(keep)
+            .filter_map(|(p, k)| k.then_some(*p))
+            .collect()
+    }
+
+    /// Joining as it was first written here, a chain grown one line at a time.
+    fn join_reference(mut lines: Vec<Vec<DVec2>>) -> Vec<Vec<DVec2>> {
+        const Q: f64 = 1e6;
+        let key = |p: DVec2| ((p.x * Q).round() as i64, (p.y * Q).round() as i64);
+        let mut ends: HashMap<(i64, i64), Vec<(usize, bool)>> = HashMap::new();
+        for (i, l) in lines.iter().enumerate() {
+            ends.entry(key(l[0])).or_default().push((i, false));
+            ends.entry(key(l[l.len() - 1])).or_default().push((i, true));
+        }
+        let mut used = vec![false; lines.len()];
+        let mut take = |p: DVec2, used: &mut Vec<bool>| -> Option<(usize, bool)> {
+            let list = ends.get_mut(&key(p))?;
+            while let Some((i, at_end)) = list.pop() {
+                if !used[i] {
+                    used[i] = true;
+                    return Some((i, at_end));
+                }
+            }
+            None
+        };
+        let mut out = Vec::new();
+        for i in 0..lines.len() {
+            if used[i] {
+                continue;
+            }
+            used[i] = true;
+            let mut chain: Vec<DVec2> = std::mem::take(&mut lines[i]);
+            while let Some((j, at_end)) = take(chain[chain.len() - 1], &mut used) {
+                let l = &lines[j];
+                if at_end {
+                    chain.extend(l.iter().rev().skip(1));
+                } else {
+                    chain.extend(l.iter().skip(1));
+                }
+            }
+            while let Some((j, at_end)) = take(chain[0], &mut used) {
+                let l = &lines[j];
+                let mut head: Vec<DVec2> = if at_end {
+                    l[..l.len() - 1].to_vec()
+                } else {
+                    l[1..].iter().rev().copied().collect()
+                };
+                head.extend_from_slice(&chain);
+                chain = head;
+            }
+            out.push(chain);
+        }
+        out
+    }
+
+    #[test]
+    fn simplify_picks_the_first_of_tied_farthest_points() {
+        // Points 1 and 3 lie equally far from the chord; the first is kept, and then
+        // point 3 is decided against the new segment.
+        let line = pts(&[(0.0, 0.0), (1.0, 1.0), (2.0, 0.0), (3.0, 1.0), (4.0, 0.0)]);
+        assert_eq!(simplify(&line, 0.5), simplify_reference(&line, 0.5));
+        assert_eq!(simplify(&line, 0.5)[1], DVec2::new(1.0, 1.0));
+        // Points on the chord are all at distance zero: none is kept, even with no
+        // tolerance.
+        let straight = pts(&[(0.0, 0.0), (1.0, 1.0), (2.0, 2.0)]);
+        assert_eq!(simplify(&straight, 0.0), pts(&[(0.0, 0.0), (2.0, 2.0)]));
+        // A run that doubles back onto its start: distances from that point.
+        let back = pts(&[(1.0, 1.0), (2.0, 2.0), (1.0, 1.0)]);
+        assert_eq!(simplify(&back, 0.01), back);
+        assert_eq!(farthest(&[0.0, 0.0]), None);
+        assert_eq!(farthest(&[1.0, 4.0, 4.0, 2.0]), Some((2.0, 1)));
+    }
+
+    #[test]
+    fn joins_in_both_directions_as_one_chain() {
+        // Met at the end and at the start, each piece either way round.
+        let lines = vec![
+            pts(&[(2.0, 0.0), (3.0, 0.0)]),
+            pts(&[(4.0, 0.0), (3.0, 0.0)]),
+            pts(&[(1.0, 0.0), (2.0, 0.0)]),
+            pts(&[(1.0, 0.0), (0.0, 0.0)]),
+            pts(&[(4.0, 0.0), (5.0, 0.0), (5.0, 1.0)]),
+            pts(&[(9.0, 9.0), (9.0, 8.0)]),
+        ];
+        let borrowed: Vec<Cow<'_, [DVec2]>> = lines.iter().map(|l| Cow::from(&l[..])).collect();
+        let joined = join(borrowed);
+        assert_eq!(joined.len(), 2);
+        let xs: Vec<(f64, f64)> = joined[0].iter().map(|p| (p.x, p.y)).collect();
+        assert_eq!(
+            xs,
+            [
+                (0.0, 0.0),
+                (1.0, 0.0),
+                (2.0, 0.0),
+                (3.0, 0.0),
+                (4.0, 0.0),
+                (5.0, 0.0),
+                (5.0, 1.0)
+            ]
+        );
+        // A line joined to none is passed on without a copy.
+        assert!(matches!(joined[1], Cow::Borrowed(_)));
+        let joined: Vec<Vec<DVec2>> = joined.into_iter().map(Cow::into_owned).collect();
+        assert_eq!(joined, join_reference(lines));
+    }
+
+    #[test]
+    fn repeats_need_every_point_not_just_the_ends() {
+        // Same ends and as many points, different middles: both stay. Their reversed
+        // repeats go.
+        let a = [(0.0, 0.0), (5.0, 1.0), (10.0, 0.0)];
+        let b = [(0.0, 0.0), (5.0, -1.0), (10.0, 0.0)];
+        let rev = |v: &[(f64, f64)]| v.iter().rev().copied().collect::<Vec<_>>();
+        let mut strokes: Vec<Cow<'_, [DVec2]>> = [&a[..], &b[..], &rev(&a), &rev(&b), &a[..]]
+            .iter()
+            .map(|v| Cow::Owned(pts(v)))
+            .collect();
+        dedupe(&mut strokes, 0.01);
+        assert_eq!(strokes.len(), 2);
+        assert_eq!(strokes[0].as_ref(), pts(&a).as_slice());
+        assert_eq!(strokes[1].as_ref(), pts(&b).as_slice());
+        // Equal at the resolution is a repeat.
+        let mut near: Vec<Cow<'_, [DVec2]>> = vec![
+            Cow::Owned(pts(&a)),
+            Cow::Owned(pts(&[(10.001, 0.0), (5.002, 1.0), (0.0, -0.001)])),
+        ];
+        dedupe(&mut near, 0.01);
+        assert_eq!(near.len(), 1);
+    }
+
+    use proptest::prelude::*;
+
+    /// Polylines on a coarse lattice (so ends meet, points repeat and distances tie)
+    /// or anywhere.
+    fn polylines() -> impl Strategy<Value = Vec<Vec<DVec2>>> {
+        let point = prop_oneof![
+            (0i32..6, 0i32..6).prop_map(|(x, y)| DVec2::new(f64::from(x), f64::from(y))),
+            (0.0..10.0f64, 0.0..10.0f64).prop_map(|(x, y)| DVec2::new(x, y)),
+        ];
+        prop::collection::vec(prop::collection::vec(point, 2..40), 1..30)
+    }
+
+    proptest! {
+        #![proptest_config({
+            let mut c = ProptestConfig::default();
+            if std::env::var_os("PROPTEST_RNG_SEED").is_none() {
+                c.rng_seed = proptest::test_runner::RngSeed::Fixed(20261214);
+            }
+            c
+        })]
+
+        #[test]
+        fn simplify_matches_the_reference(
+            lines in polylines(),
+            tol in prop_oneof![Just(0.0), 0.0..2.0f64],
+        ) {
+            for l in &lines {
+                prop_assert_eq!(simplify(l, tol), simplify_reference(l, tol));
+            }
+        }
+
+        #[test]
+        fn join_matches_the_reference(lines in polylines()) {
+            let borrowed: Vec<Cow<'_, [DVec2]>> = lines.iter().map(|l| Cow::from(&l[..])).collect();
+            let joined: Vec<Vec<DVec2>> = join(borrowed).into_iter().map(Cow::into_owned).collect();
+            prop_assert_eq!(joined, join_reference(lines.clone()));
+        }
     }
 }
