@@ -120,6 +120,41 @@ fn format_fixed(v: f64, decimals: u32) -> Formatted {
     Formatted::Heap(s)
 }
 
+/// The two-digit decimal forms of 0..100, `00` to `99`, so digits come two per division.
+const PAIRS: [u8; 200] = {
+    let mut table = [0u8; 200];
+    let mut i = 0;
+    while i < 100 {
+        table[2 * i] = b'0' + (i / 10) as u8;
+        table[2 * i + 1] = b'0' + (i % 10) as u8;
+        i += 1;
+    }
+    table
+};
+
+/// Writes the last `count` decimal digits of `v` (leading zeros included) to end just
+/// before `buf[pos]`; returns the new start.
+fn put_digits(buf: &mut [u8; STACK_LEN], mut pos: usize, mut v: u64, mut count: u32) -> usize {
+    while count >= 2 {
+        let pair = 2 * (v % 100) as usize;
+        v /= 100;
+        pos -= 2;
+        buf[pos..pos + 2].copy_from_slice(&PAIRS[pair..pair + 2]);
+        count -= 2;
+    }
+    if count == 1 {
+        pos -= 1;
+        buf[pos] = b'0' + (v % 10) as u8;
+    }
+    pos
+}
+
+/// The number of decimal digits of `v`, at least 1.
+fn digit_count(v: u64) -> u32 {
+    // POW10[k] ≤ v < POW10[k + 1] for the k found; v = 0 is written as one digit.
+    POW10[1..].iter().take_while(|&&p| p <= v).count() as u32 + 1
+}
+
 /// Formats `n / 10^decimals`, digits written backwards from the end of the buffer.
 fn scaled_digits(n: u64, negative: bool, decimals: u32) -> Formatted {
     if n == 0 {
@@ -129,7 +164,7 @@ fn scaled_digits(n: u64, negative: bool, decimals: u32) -> Formatted {
     let mut buf = [0u8; STACK_LEN];
     let mut pos = STACK_LEN;
     let pow = POW10[decimals as usize];
-    let mut int = n / pow;
+    let int = n / pow;
     let mut frac = n % pow;
     if frac != 0 {
         let mut frac_digits = decimals;
@@ -137,22 +172,11 @@ fn scaled_digits(n: u64, negative: bool, decimals: u32) -> Formatted {
             frac /= 10;
             frac_digits -= 1;
         }
-        for _ in 0..frac_digits {
-            pos -= 1;
-            buf[pos] = b'0' + (frac % 10) as u8;
-            frac /= 10;
-        }
+        pos = put_digits(&mut buf, pos, frac, frac_digits);
         pos -= 1;
         buf[pos] = b'.';
     }
-    loop {
-        pos -= 1;
-        buf[pos] = b'0' + (int % 10) as u8;
-        int /= 10;
-        if int == 0 {
-            break;
-        }
-    }
+    pos = put_digits(&mut buf, pos, int, digit_count(int));
     if negative {
         pos -= 1;
         buf[pos] = b'-';
@@ -449,6 +473,26 @@ mod tests {
             let back: f64 = s.parse().unwrap();
             prop_assert_eq!(back, if v == 0.0 { 0.0 } else { v });
             prop_assert!(serde_json::from_str::<serde_json::Value>(&s).is_ok(), "{}", s);
+        }
+
+        #[test]
+        fn digits_are_the_decimal_expansion(
+            n in prop_oneof![0u64..1_000_000, 0u64..(1u64 << 53)],
+            decimals in 0u32..=MAX_SCALED_DECIMALS,
+            negative in any::<bool>(),
+        ) {
+            // What the digits must be: integer part, point, `decimals` digits, trimmed.
+            let pow = POW10[decimals as usize];
+            let mut want = format!("{}.{:0w$}", n / pow, n % pow, w = decimals as usize);
+            want.truncate(want.trim_end_matches('0').trim_end_matches('.').len());
+            if negative && n != 0 {
+                want.insert(0, '-');
+            }
+            if n == 0 {
+                want = "0".to_string();
+            }
+            let got = scaled_digits(n, negative, decimals);
+            prop_assert_eq!(std::str::from_utf8(got.as_bytes()).unwrap(), want);
         }
 
         #[test]
