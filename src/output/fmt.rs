@@ -71,6 +71,27 @@ const ZERO: Formatted = Formatted::Stack {
     start: STACK_LEN - 1,
 };
 
+/// 2^52: from here on every `f64` is an integer, so rounding leaves it as it is.
+const INTEGRAL_FROM: f64 = 4_503_599_627_370_496.0;
+
+/// `x.round()` (halves away from zero), bit for bit, without the call: on targets
+/// without SSE4.1 `f64::round` is a library routine, and the writers round two numbers
+/// for every point they write.
+pub(crate) fn round_half_away(x: f64) -> f64 {
+    let a = x.abs();
+    // Also NaN and the infinities, which `round` returns as they are.
+    if a >= INTEGRAL_FROM || a.is_nan() {
+        return x;
+    }
+    // Below 2^52 the truncation fits an i64 and converts back exactly, and `a - t` is
+    // exact (Sterbenz: t ≤ a < 2t, or t is 0), so the comparison with one half decides
+    // the rounding exactly as `round` does.
+    let t = a as i64 as f64;
+    let r = if a - t >= 0.5 { t + 1.0 } else { t };
+    // `round` keeps the sign, also of a zero: -0.3 rounds to -0.
+    r.copysign(x)
+}
+
 fn format_fixed(v: f64, decimals: u32) -> Formatted {
     debug_assert!(v.is_finite(), "non-finite number {v} reached a writer");
     if !v.is_finite() {
@@ -81,7 +102,7 @@ fn format_fixed(v: f64, decimals: u32) -> Formatted {
         // 1.0005 → 1.001, although that double is a hair below the tie and std's
         // exact-binary rounding prints 1.000. The cost, an error of a few ulps near
         // ties, is far below the last printed decimal.
-        let scaled = (v.abs() * POW10[decimals as usize] as f64).round();
+        let scaled = round_half_away(v.abs() * POW10[decimals as usize] as f64);
         if scaled < EXACT_LIMIT {
             return scaled_digits(scaled as u64, v < 0.0, decimals);
         }
@@ -99,6 +120,41 @@ fn format_fixed(v: f64, decimals: u32) -> Formatted {
     Formatted::Heap(s)
 }
 
+/// The two-digit decimal forms of 0..100, `00` to `99`, so digits come two per division.
+const PAIRS: [u8; 200] = {
+    let mut table = [0u8; 200];
+    let mut i = 0;
+    while i < 100 {
+        table[2 * i] = b'0' + (i / 10) as u8;
+        table[2 * i + 1] = b'0' + (i % 10) as u8;
+        i += 1;
+    }
+    table
+};
+
+/// Writes the last `count` decimal digits of `v` (leading zeros included) to end just
+/// before `buf[pos]`; returns the new start.
+fn put_digits(buf: &mut [u8; STACK_LEN], mut pos: usize, mut v: u64, mut count: u32) -> usize {
+    while count >= 2 {
+        let pair = 2 * (v % 100) as usize;
+        v /= 100;
+        pos -= 2;
+        buf[pos..pos + 2].copy_from_slice(&PAIRS[pair..pair + 2]);
+        count -= 2;
+    }
+    if count == 1 {
+        pos -= 1;
+        buf[pos] = b'0' + (v % 10) as u8;
+    }
+    pos
+}
+
+/// The number of decimal digits of `v`, at least 1.
+fn digit_count(v: u64) -> u32 {
+    // POW10[k] ≤ v < POW10[k + 1] for the k found; v = 0 is written as one digit.
+    POW10[1..].iter().take_while(|&&p| p <= v).count() as u32 + 1
+}
+
 /// Formats `n / 10^decimals`, digits written backwards from the end of the buffer.
 fn scaled_digits(n: u64, negative: bool, decimals: u32) -> Formatted {
     if n == 0 {
@@ -108,7 +164,7 @@ fn scaled_digits(n: u64, negative: bool, decimals: u32) -> Formatted {
     let mut buf = [0u8; STACK_LEN];
     let mut pos = STACK_LEN;
     let pow = POW10[decimals as usize];
-    let mut int = n / pow;
+    let int = n / pow;
     let mut frac = n % pow;
     if frac != 0 {
         let mut frac_digits = decimals;
@@ -116,22 +172,11 @@ fn scaled_digits(n: u64, negative: bool, decimals: u32) -> Formatted {
             frac /= 10;
             frac_digits -= 1;
         }
-        for _ in 0..frac_digits {
-            pos -= 1;
-            buf[pos] = b'0' + (frac % 10) as u8;
-            frac /= 10;
-        }
+        pos = put_digits(&mut buf, pos, frac, frac_digits);
         pos -= 1;
         buf[pos] = b'.';
     }
-    loop {
-        pos -= 1;
-        buf[pos] = b'0' + (int % 10) as u8;
-        int /= 10;
-        if int == 0 {
-            break;
-        }
-    }
+    pos = put_digits(&mut buf, pos, int, digit_count(int));
     if negative {
         pos -= 1;
         buf[pos] = b'-';
@@ -147,13 +192,9 @@ pub fn write_fixed(w: &mut impl Write, v: f64, decimals: u32) -> io::Result<()> 
 
 /// Appends `v` formatted as by [`write_fixed`] to `out`; for writers that build strings.
 pub fn push_fixed(out: &mut String, v: f64, decimals: u32) {
-    // The bytes are ASCII, so each byte is its own char.
-    out.extend(
-        format_fixed(v, decimals)
-            .as_bytes()
-            .iter()
-            .map(|&b| char::from(b)),
-    );
+    // One copy of the ASCII bytes rather than a push per char.
+    let number = format_fixed(v, decimals);
+    out.push_str(std::str::from_utf8(number.as_bytes()).expect("formatted numbers are ASCII"));
 }
 
 /// `v` formatted as by [`write_fixed`].
@@ -305,6 +346,36 @@ mod tests {
     }
 
     #[test]
+    fn round_half_away_is_round() {
+        let cases = [
+            0.0,
+            -0.0,
+            0.3,
+            -0.3,
+            0.5,
+            -0.5,
+            1.5,
+            2.5,
+            -2.5,
+            0.499_999_999_999_999_94,
+            -0.499_999_999_999_999_94,
+            4_503_599_627_370_495.5,
+            -4_503_599_627_370_495.5,
+            INTEGRAL_FROM,
+            INTEGRAL_FROM - 1.0,
+            1e300,
+            f64::MIN_POSITIVE,
+            f64::MAX,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        ];
+        for v in cases {
+            assert_eq!(round_half_away(v).to_bits(), v.round().to_bits(), "{v}");
+        }
+        assert!(round_half_away(f64::NAN).is_nan());
+    }
+
+    #[test]
     fn write_fixed_matches_fixed() {
         let mut out = Vec::new();
         write_fixed(&mut out, -12.3456, 3).unwrap();
@@ -402,6 +473,40 @@ mod tests {
             let back: f64 = s.parse().unwrap();
             prop_assert_eq!(back, if v == 0.0 { 0.0 } else { v });
             prop_assert!(serde_json::from_str::<serde_json::Value>(&s).is_ok(), "{}", s);
+        }
+
+        #[test]
+        fn digits_are_the_decimal_expansion(
+            n in prop_oneof![0u64..1_000_000, 0u64..(1u64 << 53)],
+            decimals in 0u32..=MAX_SCALED_DECIMALS,
+            negative in any::<bool>(),
+        ) {
+            // What the digits must be: integer part, point, `decimals` digits, trimmed.
+            let pow = POW10[decimals as usize];
+            let mut want = format!("{}.{:0w$}", n / pow, n % pow, w = decimals as usize);
+            want.truncate(want.trim_end_matches('0').trim_end_matches('.').len());
+            if negative && n != 0 {
+                want.insert(0, '-');
+            }
+            if n == 0 {
+                want = "0".to_string();
+            }
+            let got = scaled_digits(n, negative, decimals);
+            prop_assert_eq!(std::str::from_utf8(got.as_bytes()).unwrap(), want);
+        }
+
+        #[test]
+        fn round_half_away_matches_round_bitwise(
+            v in prop_oneof![
+                finite(),
+                // Halves and their neighbours, where rounding is decided.
+                (-1_000_000i64..1_000_000, -2i64..=2).prop_map(|(i, ulps)| {
+                    let h = i as f64 + 0.5;
+                    f64::from_bits((h.to_bits() as i64 + ulps) as u64)
+                }),
+            ]
+        ) {
+            prop_assert_eq!(round_half_away(v).to_bits(), v.round().to_bits(), "{}", v);
         }
 
         #[test]
