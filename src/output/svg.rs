@@ -1,12 +1,11 @@
 //! The drawing as SVG: a millimetre page, one layer per pen, one `<path>` per stroke.
 //!
-//! The document is written straight to the writer: its structure is fixed and small
-//! (the root, one group per pen, one path per stroke), so building it as a tree first
-//! (as the `svg` crate did, with every attribute value copied, sorted and escaped)
-//! only cost time and memory. The bytes are those that crate printed: attributes in
-//! name order, each element on its own line, an empty group closed as `<g …/>`. No
-//! value written needs escaping (numbers, colours and fixed names only). Every `d`
-//! string is built here from the `f64` page coordinates through [`fmt`].
+//! The document (the root and one group per pen) comes from the `svg` crate; each
+//! `<path>` element is formatted here, from the `f64` page coordinates through [`fmt`],
+//! and handed to the crate as a [`Blob`] that it prints as it is. The crate's own path
+//! data is `f32`, which would lose precision on large pages and print numbers in its own
+//! way, and its `Path` elements would copy, sort and escape every path's data once more:
+//! numbers need no escaping.
 //!
 //! Each pen is a group `<g inkscape:groupmode="layer" inkscape:label="N">`, the form
 //! vpype and the AxiDraw tools read as layer N. The stroke style sits once on each layer
@@ -14,6 +13,10 @@
 //! `M10,20L11,21 12,22`; nothing else is written.
 
 use std::io::{self, Write};
+
+use svg::node::element::Group;
+use svg::node::Blob;
+use svg::Document;
 
 use super::fmt::{self, SVG_DECIMALS};
 use crate::strokes::Plan;
@@ -29,68 +32,59 @@ pub fn write(drawing: &Drawing, w: &mut impl Write) -> io::Result<()> {
 
 /// Writes the strokes of `plan` as a standalone SVG document to `w`.
 pub fn write_plan(drawing: &Drawing, plan: &Plan, w: &mut impl Write) -> io::Result<()> {
+    let width = fmt::fixed(drawing.page.width, SVG_DECIMALS);
+    let height = fmt::fixed(drawing.page.height, SVG_DECIMALS);
+    let mut document = Document::new()
+        .set("xmlns", "http://www.w3.org/2000/svg")
+        .set(
+            "xmlns:inkscape",
+            "http://www.inkscape.org/namespaces/inkscape",
+        )
+        .set("width", format!("{width}mm"))
+        .set("height", format!("{height}mm"))
+        .set("viewBox", format!("0 0 {width} {height}"));
     // The path elements of every stroke, formatted in parallel (each on its own, so the
     // bytes are the same with any threads). A lone moveto draws nothing, so a run with
     // fewer than two points would only add bytes.
-    let mut elements: Vec<Option<Vec<u8>>> = {
+    let mut elements: Vec<Option<String>> = {
         use rayon::prelude::*;
         plan.strokes
             .par_iter()
             .map(|s| (s.points.len() >= 2).then(|| path_element(&s.points)))
             .collect()
     };
-    let mut head = Vec::with_capacity(256);
-    head.extend_from_slice(b"<svg height=\"");
-    fmt::write_fixed(&mut head, drawing.page.height, SVG_DECIMALS)?;
-    head.extend_from_slice(b"mm\" viewBox=\"0 0 ");
-    fmt::write_fixed(&mut head, drawing.page.width, SVG_DECIMALS)?;
-    head.push(b' ');
-    fmt::write_fixed(&mut head, drawing.page.height, SVG_DECIMALS)?;
-    head.extend_from_slice(b"\" width=\"");
-    fmt::write_fixed(&mut head, drawing.page.width, SVG_DECIMALS)?;
-    head.extend_from_slice(
-        b"mm\" xmlns=\"http://www.w3.org/2000/svg\" \
-          xmlns:inkscape=\"http://www.inkscape.org/namespaces/inkscape\">",
-    );
-    w.write_all(&head)?;
     let pens = plan.pens();
     let pens = if pens.is_empty() { vec![1] } else { pens };
     for pen in pens {
-        head.clear();
-        head.extend_from_slice(b"\n<g fill=\"none\" id=\"layer");
-        fmt::write_int(&mut head, i64::from(pen))?;
-        head.extend_from_slice(b"\" inkscape:groupmode=\"layer\" inkscape:label=\"");
-        fmt::write_int(&mut head, i64::from(pen))?;
-        head.extend_from_slice(b"\" stroke=\"");
-        head.extend_from_slice(COLOURS[(pen as usize - 1) % COLOURS.len()].as_bytes());
-        head.extend_from_slice(
-            b"\" stroke-linecap=\"round\" stroke-linejoin=\"round\" stroke-width=\"",
-        );
-        fmt::write_fixed(&mut head, drawing.pen_width, SVG_DECIMALS)?;
-        head.extend_from_slice(b"\"");
-        w.write_all(&head)?;
-        // A group without paths is closed at once, `<g …/>`; otherwise `>`, one path a
-        // line, and `</g>` on a line of its own.
-        let mut empty = true;
+        let mut group = Group::new()
+            .set("inkscape:groupmode", "layer")
+            .set("inkscape:label", pen.to_string())
+            .set("id", format!("layer{pen}"))
+            .set("fill", "none")
+            .set("stroke", COLOURS[(pen as usize - 1) % COLOURS.len()])
+            .set("stroke-width", fmt::fixed(drawing.pen_width, SVG_DECIMALS))
+            .set("stroke-linecap", "round")
+            .set("stroke-linejoin", "round");
         for (stroke, element) in plan.strokes.iter().zip(elements.iter_mut()) {
             if stroke.pen != pen {
                 continue;
             }
             if let Some(element) = element.take() {
-                w.write_all(if empty { b">\n" } else { b"\n" })?;
-                w.write_all(&element)?;
-                empty = false;
+                // Moved, not copied: the crate prints a blob's text as it is.
+                group = group.add(Blob::new(element));
             }
         }
-        w.write_all(if empty { b"/>" } else { b"\n</g>" })?;
+        document = document.add(group);
     }
-    w.write_all(b"\n</svg>\n")?;
+    // Printed straight into the writer, not into a string first: the file is held once.
+    write!(w, "{document}")?;
+    w.write_all(b"\n")?;
     w.flush()
 }
 
 /// `<path d="M x,y L x,y x,y …"/>` without optional whitespace: after `L` further pairs
 /// are implicit linetos, so each needs only a separating space.
-fn path_element(points: &[glam::DVec2]) -> Vec<u8> {
+fn path_element(points: &[glam::DVec2]) -> String {
     // About 16 bytes a point for typical page coordinates; one allocation per path.
     let mut d = Vec::with_capacity(points.len() * 16 + 16);
     d.extend_from_slice(b"<path d=\"");
@@ -105,7 +99,7 @@ fn path_element(points: &[glam::DVec2]) -> Vec<u8> {
         push_number(&mut d, p.y);
     }
     d.extend_from_slice(b"\"/>");
-    d
+    String::from_utf8(d).expect("numbers and ASCII only")
 }
 
 /// Appends a page coordinate to `d`.
