@@ -380,12 +380,51 @@ pub struct Tracer<'a, F, P> {
     pub max_dev: f64,
     /// Where the points go.
     pub out: &'a mut Vec<DVec2>,
+    /// The page points of the ends of the current interval, where the caller gave them
+    /// ([`Tracer::segment_at`]): `(t, y, page point)`. The page map is pure, so a known
+    /// point stands in for a call of `page` on exactly the same (t, y).
+    known: [Option<(f64, f64, DVec2)>; 2],
 }
 
-impl<F: FnMut(f64) -> f64, P: Fn(f64, f64) -> DVec2> Tracer<'_, F, P> {
+impl<'a, F: FnMut(f64) -> f64, P: Fn(f64, f64) -> DVec2> Tracer<'a, F, P> {
+    /// A tracer of `f` along a curve with the page map `page`, appending to `out`;
+    /// nothing evaluated yet.
+    pub fn new(
+        f: F,
+        page: P,
+        clip: Clip,
+        refine: Refine,
+        budget: usize,
+        out: &'a mut Vec<DVec2>,
+    ) -> Self {
+        Tracer {
+            f,
+            page,
+            clip,
+            refine,
+            budget,
+            evals: 0,
+            max_dev: 0.0,
+            out,
+            known: [None, None],
+        }
+    }
+
     fn eval(&mut self, t: f64) -> f64 {
         self.evals += 1;
         (self.f)(t)
+    }
+
+    /// The page point of (t, y): a known end of the interval if it is one (the same
+    /// bits of t and y), else `page`'s.
+    #[inline]
+    fn page_of(&self, t: f64, y: f64) -> DVec2 {
+        for &(kt, ky, p) in self.known.iter().flatten() {
+            if kt.to_bits() == t.to_bits() && ky.to_bits() == y.to_bits() {
+                return p;
+            }
+        }
+        (self.page)(t, y)
     }
 
     fn push(&mut self, p: DVec2) {
@@ -406,6 +445,41 @@ impl<F: FnMut(f64) -> f64, P: Fn(f64, f64) -> DVec2> Tracer<'_, F, P> {
             let p = (self.page)(t, y);
             self.push(p);
         }
+    }
+
+    /// [`Tracer::start`] with the page point `p` of (t, y) known (used only where y is
+    /// kept): `page` is not called for it.
+    pub fn start_at(&mut self, y: f64, p: DVec2) {
+        if self.clip.keeps(y) {
+            self.push(p);
+        }
+    }
+
+    /// [`Tracer::segment`] with the page points `pa` of (ta, ya) and `pb` of (tb, yb)
+    /// known (each used only where its y is kept): `page` is called for neither, and
+    /// the result is that of [`Tracer::segment`], the page map being pure. Whoever
+    /// watches the calls of `page` (for values out of some range, say) must look at the
+    /// kept ends itself.
+    pub fn segment_at(
+        &mut self,
+        (ta, ya, pa): (f64, f64, DVec2),
+        (tb, yb, pb): (f64, f64, DVec2),
+        bend: f64,
+    ) {
+        // The common case up front, as in `segment`: no page point needed but the end's.
+        if let Refine::Adaptive(tol) = self.refine {
+            if bend < PREDICTED_FRACTION * tol && self.clip.keeps(ya) && self.clip.keeps(yb) {
+                self.max_dev = self.max_dev.max(bend);
+                self.push(pb);
+                return;
+            }
+        }
+        self.known = [
+            self.clip.keeps(ya).then_some((ta, ya, pa)),
+            self.clip.keeps(yb).then_some((tb, yb, pb)),
+        ];
+        self.segment(ta, ya, tb, yb, bend);
+        self.known = [None, None];
     }
 
     /// Continues the curve from (ta, ya) — the last point given — to (tb, yb). `bend` is
@@ -434,7 +508,7 @@ impl<F: FnMut(f64) -> f64, P: Fn(f64, f64) -> DVec2> Tracer<'_, F, P> {
                     // The samples around it say the curve is straight to well within the
                     // tolerance here: no evaluation needed.
                     self.max_dev = self.max_dev.max(bend);
-                    let p = (self.page)(tb, yb);
+                    let p = self.page_of(tb, yb);
                     self.push(p);
                 } else if kept {
                     self.thirds(ta, ya, tb, yb, tol, 0);
@@ -457,10 +531,10 @@ impl<F: FnMut(f64) -> f64, P: Fn(f64, f64) -> DVec2> Tracer<'_, F, P> {
         let kept = self.clip.keeps(y1) && self.clip.keeps(y2);
         let spent = self.evals >= self.budget;
         if kept || depth >= MAX_DEPTH || spent {
-            let (pa, pb) = ((self.page)(ta, ya), (self.page)(tb, yb));
+            let (pa, pb) = (self.page_of(ta, ya), self.page_of(tb, yb));
             let d = |t: f64, y: f64| {
                 if self.clip.keeps(y) {
-                    distance_to_segment((self.page)(t, y), pa, pb)
+                    distance_to_segment(self.page_of(t, y), pa, pb)
                 } else {
                     0.0
                 }
@@ -492,19 +566,19 @@ impl<F: FnMut(f64) -> f64, P: Fn(f64, f64) -> DVec2> Tracer<'_, F, P> {
     fn coarse(&mut self, ta: f64, ya: f64, tb: f64, yb: f64) {
         match (self.clip.keeps(ya), self.clip.keeps(yb)) {
             (true, true) => {
-                let p = (self.page)(tb, yb);
+                let p = self.page_of(tb, yb);
                 self.push(p);
             }
             (true, false) => {
                 let (t, y) = self.edge(ta, ya, tb, yb);
-                let p = (self.page)(t, y);
+                let p = self.page_of(t, y);
                 self.push(p);
                 self.brk();
             }
             (false, true) => {
                 let (t, y) = self.edge(tb, yb, ta, ya);
                 self.brk();
-                let (p, q) = ((self.page)(t, y), (self.page)(tb, yb));
+                let (p, q) = (self.page_of(t, y), self.page_of(tb, yb));
                 self.push(p);
                 self.push(q);
             }
@@ -518,7 +592,7 @@ impl<F: FnMut(f64) -> f64, P: Fn(f64, f64) -> DVec2> Tracer<'_, F, P> {
         match (ka, kb) {
             (true, true) => {
                 let Refine::Adaptive(tol) = self.refine else {
-                    let p = (self.page)(tb, yb);
+                    let p = self.page_of(tb, yb);
                     self.push(p);
                     return;
                 };
@@ -532,7 +606,7 @@ impl<F: FnMut(f64) -> f64, P: Fn(f64, f64) -> DVec2> Tracer<'_, F, P> {
             (false, true) => {
                 let (t, y) = self.edge(tb, yb, ta, ya);
                 self.brk();
-                let p = (self.page)(t, y);
+                let p = self.page_of(t, y);
                 self.push(p);
                 self.piece(t, y, tb, yb, depth);
             }
@@ -584,17 +658,29 @@ pub const PREDICTED_FRACTION: f64 = 0.25;
 /// ends of the line only one side is known and used. `page(t)` is the page point of the
 /// line's sample t of `n` (NaN where undefined); infinite where no prediction is possible.
 pub fn predicted_sag(page: impl Fn(usize) -> DVec2, n: usize, i: usize) -> f64 {
-    let second = |i: usize| -> f64 {
-        if i == 0 || i + 1 >= n {
-            return f64::INFINITY;
-        }
-        let d = page(i - 1) - 2.0 * page(i) + page(i + 1);
-        if d.is_finite() {
-            d.length()
-        } else {
-            f64::INFINITY
-        }
-    };
+    predicted_sag_of(|i| second_difference(&page, n, i), n, i)
+}
+
+/// The length of the second difference of the page points around sample `i` of a line
+/// of `n` (`page(i − 1) − 2·page(i) + page(i + 1)`), infinite at the line's ends and
+/// where it is not finite: what [`predicted_sag`] takes from the samples.
+#[inline]
+pub fn second_difference(page: impl Fn(usize) -> DVec2, n: usize, i: usize) -> f64 {
+    if i == 0 || i + 1 >= n {
+        return f64::INFINITY;
+    }
+    let d = page(i - 1) - 2.0 * page(i) + page(i + 1);
+    if d.is_finite() {
+        d.length()
+    } else {
+        f64::INFINITY
+    }
+}
+
+/// [`predicted_sag`] from the line's [`second_difference`]s, `second(i)` for sample i
+/// (looked up in a table, say, where the same differences serve many intervals).
+#[inline]
+pub fn predicted_sag_of(second: impl Fn(usize) -> f64, n: usize, i: usize) -> f64 {
     let (a, b) = (second(i), second(i + 1));
     let m = match (a.is_finite(), b.is_finite()) {
         (true, true) => a.max(b),
@@ -669,19 +755,17 @@ mod tests {
     ) -> (Vec<DVec2>, usize, usize, f64) {
         let calls = std::cell::Cell::new(0);
         let mut out = Vec::new();
-        let mut tracer = Tracer {
-            f: |t: f64| {
+        let mut tracer = Tracer::new(
+            |t: f64| {
                 calls.set(calls.get() + 1);
                 f(t)
             },
-            page: |t: f64, y: f64| DVec2::new(t, y),
-            clip: Clip::NONE,
-            refine: Refine::Adaptive(tol),
-            budget: LINE_EVALS,
-            evals: 0,
-            max_dev: 0.0,
-            out: &mut out,
-        };
+            |t: f64, y: f64| DVec2::new(t, y),
+            Clip::NONE,
+            Refine::Adaptive(tol),
+            LINE_EVALS,
+            &mut out,
+        );
         let ts = spaced(0.0, len, n + 1);
         let y = |t: f64| {
             let v = f(t);
@@ -703,6 +787,67 @@ mod tests {
     fn on_f(points: &[DVec2], f: impl Fn(f64) -> f64) -> bool {
         let finite: Vec<&DVec2> = points.iter().filter(|p| p.is_finite()).collect();
         finite.iter().all(|p| f(p.x) == p.y) && finite.windows(2).all(|w| w[0].x < w[1].x)
+    }
+
+    #[test]
+    fn known_end_points_stand_in_for_the_page_map() {
+        // Holes, a clip level crossed, a stiff step and flat stretches, every rule: the
+        // line traced with its samples' page points given is the line traced without,
+        // with `page` called only for points between the samples.
+        let f = |t: f64| {
+            if (1.0..1.3).contains(&t) {
+                f64::NAN
+            } else {
+                (3.0 * t).sin() + (20.0 * (t - 2.0)).tanh()
+            }
+        };
+        let clip = Clip { lo: -1.5, hi: 1.2 };
+        let page = |t: f64, y: f64| DVec2::new(10.0 * t, 7.0 * y * y - y);
+        let ts = spaced(0.0, 3.0, 31);
+        let ys: Vec<f64> = ts.iter().map(|&t| f(t)).collect();
+        for refine in [
+            Refine::Adaptive(0.01),
+            Refine::Uniform(3),
+            Refine::Uniform(1),
+        ] {
+            let run = |known: bool| {
+                let (calls, mut out) = (std::cell::Cell::new(0), Vec::new());
+                let counted = |t: f64, y: f64| {
+                    calls.set(calls.get() + 1);
+                    page(t, y)
+                };
+                let mut tracer = Tracer::new(f, counted, clip, refine, LINE_EVALS, &mut out);
+                let at = |i: usize| (ts[i], ys[i], page(ts[i], ys[i]));
+                if known {
+                    tracer.start_at(ys[0], at(0).2);
+                } else {
+                    tracer.start(ts[0], ys[0]);
+                }
+                for i in 0..ts.len() - 1 {
+                    let bend = if i % 4 == 0 { 0.0 } else { f64::INFINITY };
+                    if known {
+                        tracer.segment_at(at(i), at(i + 1), bend);
+                    } else {
+                        tracer.segment(ts[i], ys[i], ts[i + 1], ys[i + 1], bend);
+                    }
+                }
+                let (evals, dev) = (tracer.evals, tracer.max_dev);
+                (out, evals, dev.to_bits(), calls.get())
+            };
+            let (given, plain) = (run(true), run(false));
+            let bits = |p: &[DVec2]| -> Vec<[u64; 2]> {
+                p.iter().map(|q| [q.x.to_bits(), q.y.to_bits()]).collect()
+            };
+            assert_eq!(bits(&given.0), bits(&plain.0), "{refine:?}");
+            assert_eq!((given.1, given.2), (plain.1, plain.2), "{refine:?}");
+            let kept = ys.iter().filter(|&&y| clip.keeps(y)).count();
+            assert!(
+                given.3 + kept <= plain.3,
+                "{refine:?}: {} calls of page with the ends given, {} without",
+                given.3,
+                plain.3
+            );
+        }
     }
 
     #[test]

@@ -486,26 +486,9 @@ fn refined(g: &[f64], r: usize) -> Positions {
     out
 }
 
-/// The sag, page mm, that the surface between neighbouring lines of one family shows
-/// beyond them on the page, per grid interval across the family: `along_x` for the
-/// z-lines (at the xᵢ, split by occluders along x), else for the x-lines. The occluder
-/// count it sets is capped by [`MAX_OCCLUDER_REFINE`] anyway, so a pole cannot blow it up.
-///
-/// The largest of two estimates over the grid, from second differences of the page
-/// samples (sag ≈ |Δ²|/8):
-/// * the chord sag of the crossing lines (for z-lines, the x-lines) across one interval;
-/// * the *envelope sag*: where the surface folds, the true silhouette is the envelope of
-///   the family, and between two lines it bulges beyond both by the sag of the path that
-///   crosses the family along the lines' page normal — not along the crossing lines,
-///   which also slide along the family: that path's second difference adds the mixed
-///   difference and the family's own curvature, Δ² = Δ²ₓₓ + 2b·Δ²ₓ𝓏 + b²·Δ²𝓏𝓏 with
-///   b = −(Pₓ·P𝓏)/|P𝓏|² for the z-lines (its normal component counts), counted only
-///   where the family folds within an interval (elsewhere the strips between lines
-///   cover the surface). Without this term
-///   the wave `sin(x)*cos(z)` (grid 15, view 30,30) peeked through 0.064 mm at 0.05 mm.
-///   It is left out where |b| > 1 (the families within 45° of each other on the page):
-///   there the other family's b is below 1 (their product is cos² of the page angle) and
-///   its own estimate bounds the silhouette, which either family's lines trace.
+/// One sag of [`sags`] (`along_x` for the z-lines, else the x-lines), the plain way:
+/// the reference the tests hold [`sags`] to.
+#[cfg(test)]
 fn sag(page: &[DVec2], nx: usize, nz: usize, along_x: bool) -> f64 {
     let at = |i: usize, j: usize| page[j * nx + i];
     let mut worst: f64 = 0.0;
@@ -538,15 +521,12 @@ fn sag(page: &[DVec2], nx: usize, nz: usize, along_x: bool) -> f64 {
             let dzz = at(i, j - 1) - 2.0 * c + at(i, j + 1);
             let dxz =
                 0.25 * (at(i + 1, j + 1) - at(i + 1, j - 1) - at(i - 1, j + 1) + at(i - 1, j - 1));
-            // The family's tangent, its crossing derivative, the crossing difference and
-            // the own difference.
             let (t, cross, across, own) = if along_x {
                 (pz, px, dxx, dzz)
             } else {
                 (px, pz, dzz, dxx)
             };
             let t2 = t.length_squared();
-            // No tangent (or a subnormal one, whose b would overflow): nothing to say.
             if !t2.is_normal() {
                 continue;
             }
@@ -555,10 +535,6 @@ fn sag(page: &[DVec2], nx: usize, nz: usize, along_x: bool) -> f64 {
                 continue;
             }
             let n = t.perp() / t2.sqrt();
-            // The lines' offset along the normal, d(s) over the crossing index s: its
-            // slope d′ = n·P_cross and curvature d″. The strip between two lines is
-            // covered, so the surface bulges beyond them only where d turns within it:
-            // where the family folds, |d′| < |d″| within one interval.
             let curv = n.dot(across + 2.0 * b * dxz + b * b * own).abs();
             if n.dot(cross).abs() < curv {
                 see(curv / 8.0);
@@ -566,6 +542,122 @@ fn sag(page: &[DVec2], nx: usize, nz: usize, along_x: bool) -> f64 {
         }
     }
     worst
+}
+
+/// The [`grid::second_difference`]s of a lattice's page points along each family, laid
+/// out as the lattice: every interval of a line predicts its sag from those at its two
+/// ends, and each serves the two intervals around it and the two strip pieces across.
+struct Seconds {
+    /// Along the x-lines (within a row).
+    along_x: Vec<f64>,
+    /// Along the z-lines (within a column).
+    along_z: Vec<f64>,
+}
+
+/// The sag, page mm, that the surface between neighbouring lines of one family shows
+/// beyond them on the page, per grid interval across the family: first for the z-lines
+/// (at the xᵢ, split by occluders along x), then for the x-lines; and the [`Seconds`] of
+/// `page`. One pass over the rows, in parallel: both sags share the differences of each
+/// point, and a sag is the largest of values never NaN or negative, the same in any
+/// order. The occluder count it sets is capped by [`MAX_OCCLUDER_REFINE`] anyway, so a
+/// pole cannot blow it up.
+///
+/// The largest of two estimates over the grid, from second differences of the page
+/// samples (sag ≈ |Δ²|/8):
+/// * the chord sag of the crossing lines (for z-lines, the x-lines) across one interval;
+/// * the *envelope sag*: where the surface folds, the true silhouette is the envelope of
+///   the family, and between two lines it bulges beyond both by the sag of the path that
+///   crosses the family along the lines' page normal — not along the crossing lines,
+///   which also slide along the family: that path's second difference adds the mixed
+///   difference and the family's own curvature, Δ² = Δ²ₓₓ + 2b·Δ²ₓ𝓏 + b²·Δ²𝓏𝓏 with
+///   b = −(Pₓ·P𝓏)/|P𝓏|² for the z-lines (its normal component counts), counted only
+///   where the family folds within an interval (elsewhere the strips between lines
+///   cover the surface). Without this term
+///   the wave `sin(x)*cos(z)` (grid 15, view 30,30) peeked through 0.064 mm at 0.05 mm.
+///   It is left out where |b| > 1 (the families within 45° of each other on the page):
+///   there the other family's b is below 1 (their product is cos² of the page angle) and
+///   its own estimate bounds the silhouette, which either family's lines trace.
+fn sags(page: &[DVec2], nx: usize, nz: usize) -> (f64, f64, Seconds) {
+    use rayon::prelude::*;
+    let at = |i: usize, j: usize| page[j * nx + i];
+    let mut seconds = Seconds {
+        along_x: vec![0.0; nx * nz],
+        along_z: vec![0.0; nx * nz],
+    };
+    let (sx, sz) = seconds
+        .along_x
+        .par_chunks_mut(nx)
+        .zip(seconds.along_z.par_chunks_mut(nx))
+        .enumerate()
+        .map(|(j, (row_x, row_z))| {
+            let (mut wx, mut wz): (f64, f64) = (0.0, 0.0);
+            for i in 0..nx {
+                let dx = grid::second_difference(|i| at(i, j), nx, i);
+                let dz = grid::second_difference(|j| at(i, j), nz, j);
+                (row_x[i], row_z[i]) = (dx, dz);
+                // The chord sags of the crossing lines (infinite at the ends: not seen).
+                if (dx / 8.0).is_finite() {
+                    wx = wx.max(dx / 8.0);
+                }
+                if (dz / 8.0).is_finite() {
+                    wz = wz.max(dz / 8.0);
+                }
+            }
+            if j == 0 || j + 1 >= nz {
+                return (wx, wz);
+            }
+            for i in 1..nx.saturating_sub(1) {
+                let c = at(i, j);
+                let (px, pz) = (
+                    0.5 * (at(i + 1, j) - at(i - 1, j)),
+                    0.5 * (at(i, j + 1) - at(i, j - 1)),
+                );
+                let dxx = at(i - 1, j) - 2.0 * c + at(i + 1, j);
+                let dzz = at(i, j - 1) - 2.0 * c + at(i, j + 1);
+                let dxz = 0.25
+                    * (at(i + 1, j + 1) - at(i + 1, j - 1) - at(i - 1, j + 1) + at(i - 1, j - 1));
+                let dot = px.dot(pz);
+                if let Some(v) = envelope_sag(pz, px, dxx, dzz, dxz, dot) {
+                    wx = wx.max(v);
+                }
+                if let Some(v) = envelope_sag(px, pz, dzz, dxx, dxz, dot) {
+                    wz = wz.max(v);
+                }
+            }
+            (wx, wz)
+        })
+        .reduce(|| (0.0, 0.0), |a, b| (a.0.max(b.0), a.1.max(b.1)));
+    (sx, sz, seconds)
+}
+
+/// The envelope sag of [`sags`] at one point, if the family folds there: `t` the family's
+/// tangent, `cross` its crossing derivative, `across` and `own` the crossing and the own
+/// second difference, `dxz` the mixed one and `dot` the product of the two derivatives.
+#[inline]
+fn envelope_sag(
+    t: DVec2,
+    cross: DVec2,
+    across: DVec2,
+    own: DVec2,
+    dxz: DVec2,
+    dot: f64,
+) -> Option<f64> {
+    let t2 = t.length_squared();
+    // No tangent (or a subnormal one, whose b would overflow): nothing to say.
+    if !t2.is_normal() {
+        return None;
+    }
+    let b = -dot / t2;
+    if b.abs() > 1.0 {
+        return None;
+    }
+    let n = t.perp() / t2.sqrt();
+    // The lines' offset along the normal, d(s) over the crossing index s: its slope
+    // d′ = n·P_cross and curvature d″. The strip between two lines is covered, so the
+    // surface bulges beyond them only where d turns within it: where the family folds,
+    // |d′| < |d″| within one interval.
+    let curv = n.dot(across + 2.0 * b * dxz + b * b * own).abs();
+    (n.dot(cross).abs() < curv && (curv / 8.0).is_finite()).then_some(curv / 8.0)
 }
 
 /// How many occluder intervals a grid interval needs so that a sag of `sag` mm falls
@@ -657,33 +749,38 @@ fn build(
     let (nx, nz) = scene.grid;
     let kept = |y: f64| if clip.keeps(y) { y } else { f64::NAN };
     let scaling = Scaling::new(scene.x_range, scene.z_range, y_extent, scene.height);
-    // The box of the samples, row by row in parallel: least and greatest values are the
-    // same in any order.
+    // One pass, row by row in parallel, puts every sample into the unscaled page plane
+    // and boxes them (least and greatest values are the same in any order); the fit then
+    // scales the kept plane points to the page. Each point is computed alone and the
+    // scaling is that of `to_page`, so the threads change nothing.
+    use rayon::prelude::*;
     let unfitted = Projection::new(scaling, scene.view);
-    let extent = {
-        use rayon::prelude::*;
-        (0..nz)
-            .into_par_iter()
-            .map(|j| unfitted.extent((0..nx).map(|i| (grid.xs[i], kept(grid.y(i, j)), grid.zs[j]))))
-            .reduce(|| Projection::EMPTY_EXTENT, Projection::union_extent)
-    };
-    let projection = unfitted.fit_extent(extent, scene.page, scene.margin);
-    // Row by row in parallel; each point is computed alone, so the threads change nothing.
     let mut page = vec![DVec2::ZERO; nx * nz];
-    {
-        use rayon::prelude::*;
-        page.par_chunks_mut(nx).enumerate().for_each(|(j, row)| {
-            for (i, p) in row.iter_mut().enumerate() {
-                *p = projection.to_page(grid.xs[i], kept(grid.y(i, j)), grid.zs[j]);
+    let extent = page
+        .par_chunks_mut(nx)
+        .enumerate()
+        .map(|(j, row)| {
+            let (ys, z) = (&grid.ys[j * nx..(j + 1) * nx], grid.zs[j]);
+            let mut e = Projection::EMPTY_EXTENT;
+            for ((p, &x), &y) in row.iter_mut().zip(&grid.xs).zip(ys) {
+                *p = unfitted.plane(x, kept(y), z);
+                e = Projection::extend_extent(e, *p);
             }
-        });
-    }
+            e
+        })
+        .reduce(|| Projection::EMPTY_EXTENT, Projection::union_extent);
+    let projection = unfitted.fit_extent(extent, scene.page, scene.margin);
+    page.par_chunks_mut(nx).for_each(|row| {
+        for p in row {
+            *p = projection.plane_to_page(*p);
+        }
+    });
 
     let sag_tol = match scene.refine {
         Refine::Adaptive(t) => t,
         Refine::Uniform(_) => DEFAULT_SAMPLING_MM,
     };
-    let (sx, sz) = rayon::join(|| sag(&page, nx, nz, true), || sag(&page, nx, nz, false));
+    let (sx, sz, seconds) = sags(&page, nx, nz);
     let (mut rx, mut rz) = match scene.occlusion {
         Occlusion::Lines => (1, 1),
         Occlusion::Surface => (factor(sx, sag_tol), factor(sz, sag_tol)),
@@ -714,10 +811,12 @@ fn build(
         ))
     };
     let lattice = refined_lattice.as_ref().unwrap_or(&grid);
+    // The second differences are the grid's: they serve the lattice only if it is the
+    // grid (a refined one is larger, and its lines work them out as they go).
+    let seconds = (rx == 1 && rz == 1).then_some(seconds);
     let lattice_page = if rx == 1 && rz == 1 {
         page
     } else {
-        use rayon::prelude::*;
         let nxl = px.len();
         let mut out = vec![DVec2::ZERO; nxl * pz.len()];
         out.par_chunks_mut(nxl).enumerate().for_each(|(j, row)| {
@@ -735,6 +834,7 @@ fn build(
         px: &px,
         pz: &pz,
         page: lattice_page,
+        seconds,
         y_extent,
     };
     let (mut items, traced) = match (scene.occlusion, scene.lines) {
@@ -828,6 +928,8 @@ struct Lines3<'a> {
     pz: &'a Positions,
     /// Page points of the lattice (clipped values NaN), row by row (z), as the lattice.
     page: Vec<DVec2>,
+    /// Their second differences along each family, if worked out already.
+    seconds: Option<Seconds>,
     /// The y extent the box was normalised to.
     y_extent: (f64, f64),
 }
@@ -948,14 +1050,6 @@ impl Lines3<'_> {
         }
     }
 
-    /// Lattice value of line `k` of family `f` at its point `t`.
-    fn value(&self, f: Family, k: usize, t: usize) -> f64 {
-        match f {
-            Family::X => self.lattice.y(t, k),
-            Family::Z => self.lattice.y(k, t),
-        }
-    }
-
     /// Traces line `k` of family `f` from lattice point `t0` to `t1` (either direction),
     /// refined, spending at most about `budget` evaluations (see [`grid::Tracer::budget`]).
     fn trace(&self, job: Job, budget: usize) -> (Vec<DVec2>, Traced) {
@@ -974,52 +1068,75 @@ impl Lines3<'_> {
         let proj = self.proj;
         let (ylo, yhi) = self.y_extent;
         let beyond: std::cell::Cell<Option<(f64, f64)>> = std::cell::Cell::new(None);
-        let mut tracer = grid::Tracer {
-            f: |t: f64| match f {
+        let note = |y: f64| {
+            if y < ylo || y > yhi {
+                let (lo, hi) = beyond.get().unwrap_or((y, y));
+                beyond.set(Some((lo.min(y), hi.max(y))));
+            }
+        };
+        let mut tracer = grid::Tracer::new(
+            |t: f64| match f {
                 Family::X => expr.eval(t, c),
                 Family::Z => expr.eval(c, t),
             },
-            page: |t: f64, y: f64| {
-                if y < ylo || y > yhi {
-                    let (lo, hi) = beyond.get().unwrap_or((y, y));
-                    beyond.set(Some((lo.min(y), hi.max(y))));
-                }
+            |t: f64, y: f64| {
+                note(y);
                 match f {
                     Family::X => proj.to_page(t, y, c),
                     Family::Z => proj.to_page(c, y, t),
                 }
             },
-            clip: self.clip,
-            refine: self.scene.refine,
+            self.clip,
+            self.scene.refine,
             budget,
-            evals: 0,
-            max_dev: 0.0,
-            out: &mut *out,
-        };
+            &mut *out,
+        );
         let n = along.len();
-        let page_at = |t: usize| match f {
-            Family::X => self.page[k * self.px.len() + t],
-            Family::Z => self.page[t * self.px.len() + k],
+        // Point t of the line is entry `base + t·stride` of the lattice's values, page
+        // points and second differences.
+        let nx = self.px.len();
+        let (base, stride) = match f {
+            Family::X => (k * nx, 1),
+            Family::Z => (k, nx),
         };
-        let bend = |i: usize| grid::predicted_sag(page_at, n, i);
+        let ys = &self.lattice.ys;
+        let page = &self.page;
+        let seconds = self.seconds.as_ref().map(|s| match f {
+            Family::X => &s.along_x[..],
+            Family::Z => &s.along_z[..],
+        });
+        let bend = |i: usize| match seconds {
+            Some(table) => grid::predicted_sag_of(|t| table[base + t * stride], n, i),
+            None => grid::predicted_sag(|t| page[base + t * stride], n, i),
+        };
         let adaptive = matches!(self.scene.refine, Refine::Adaptive(_));
-        let steps = |i: usize| if t0 <= t1 { t0 + i } else { t0 - i };
         let count = t0.abs_diff(t1);
-        tracer.start(along[t0].0, self.value(f, k, t0));
+        // The lattice points with their page points, known already: the tracer calls
+        // `page` for none of them, so their values beyond the extent are noted here. It
+        // would have called it for every kept one (each is an end of a piece it draws).
+        let point = |t: usize| {
+            let y = ys[base + t * stride];
+            if self.clip.keeps(y) {
+                note(y);
+            }
+            (along[t].0, y, page[base + t * stride])
+        };
+        let mut from = point(t0);
+        tracer.start_at(from.1, from.2);
         for i in 0..count {
-            let (a, b) = (steps(i), steps(i + 1));
+            let (a, b) = if t0 <= t1 {
+                (t0 + i, t0 + i + 1)
+            } else {
+                (t0 - i, t0 - i - 1)
+            };
             let bend = if adaptive {
                 bend(a.min(b))
             } else {
                 f64::INFINITY
             };
-            tracer.segment(
-                along[a].0,
-                self.value(f, k, a),
-                along[b].0,
-                self.value(f, k, b),
-                bend,
-            );
+            let to = point(b);
+            tracer.segment_at(from, to, bend);
+            from = to;
         }
         let (evals, mut dev) = (tracer.evals, tracer.max_dev);
         if let Refine::Uniform(_) = self.scene.refine {
@@ -1149,11 +1266,13 @@ impl Lines3<'_> {
         // Every line and piece is traced in parallel, then laid out in processing order,
         // a batch of lines (each with the strip before it) at a time: freed buffers of one
         // batch serve the next, so the copy laid out never coexists with all the traced
-        // buffers. The pieces of one strip go into one buffer (points, and where each piece
+        // buffers. A batch is laid out (on one thread, in order) while the next is traced,
+        // so that the threads are not left idle while it is. The pieces of one strip go into one buffer (points, and where each piece
         // ends): one allocation per strip rather than per piece.
         type Strip = (Vec<DVec2>, Vec<(usize, Traced)>);
+        type LineAndStrip = ((Vec<DVec2>, Traced), Option<Strip>);
         let shares = budget.shares;
-        let trace_line_and_strip = |t: usize| -> ((Vec<DVec2>, Traced), Option<Strip>) {
+        let trace_line_and_strip = |t: usize| -> LineAndStrip {
             let job = (p, prim[t], t0, t1);
             let line = self.trace(job, shares.probe(&job));
             let strip = (t > 0).then(|| {
@@ -1176,8 +1295,7 @@ impl Lines3<'_> {
         // One curve per secondary line, shared by its pieces in every strip.
         let sec_curves: Vec<usize> = sec.iter().map(|&b| self.curve(&mut items, s, b)).collect();
         let mut prev: Option<usize> = None; // item index of the line before
-        for batch in (0..prim.len()).collect::<Vec<_>>().chunks(TRACE_BATCH) {
-            let traced: Vec<_> = batch.par_iter().map(|&t| trace_line_and_strip(t)).collect();
+        let mut lay_out = |batch: &[usize], traced: Vec<LineAndStrip>| {
             for (&t, ((pts, lt), strip)) in batch.iter().zip(traced) {
                 let mut anchors: &[usize] = &[];
                 let edges;
@@ -1209,6 +1327,20 @@ impl Lines3<'_> {
                 budget.record(items.len(), (p, prim[t], t0, t1), lt);
                 items.push(&pts, anchors, c);
             }
+        };
+        let all: Vec<usize> = (0..prim.len()).collect();
+        let mut batches = all.chunks(TRACE_BATCH);
+        let trace_batch = |batch: &[usize]| -> Vec<LineAndStrip> {
+            batch.par_iter().map(|&t| trace_line_and_strip(t)).collect()
+        };
+        let mut pending = batches.next().map(|b| (b, trace_batch(b)));
+        while let Some((batch, traced)) = pending.take() {
+            let next = batches.next();
+            let ((), traced_next) = rayon::join(
+                || lay_out(batch, traced),
+                || next.map(|b| (b, trace_batch(b))),
+            );
+            pending = traced_next;
         }
         let traced = self.settle(budget, &mut items);
         (items, traced)
@@ -1692,6 +1824,61 @@ mod tests {
                 (vec![p(5.0), p(6.0)], vec![1, 0]),
             ]
         );
+    }
+
+    /// Page points of a folding, partly undefined surface on an `nx`×`nz` lattice: the
+    /// wave seen from 30,30 with holes (NaN y), a wall of huge values and a flat patch.
+    fn rough_page(nx: usize, nz: usize) -> Vec<DVec2> {
+        let s = Scaling::new((-3.0, 3.0), (-3.0, 3.0), (-1.0, 1.0), 0.5);
+        let p = Projection::new(s, View::default());
+        let mut page = Vec::new();
+        for j in 0..nz {
+            for i in 0..nx {
+                let (x, z) = (-3.0 + 6.0 * i as f64 / 9.0, -3.0 + 6.0 * j as f64 / 7.0);
+                let y = match (i + 3 * j) % 11 {
+                    0 => f64::NAN,
+                    5 => 1e300,
+                    _ if i < 2 && j < 2 => 0.25,
+                    _ => (3.0 * x).sin() * (2.0 * z).cos(),
+                };
+                page.push(p.to_page(x, y, z) * 50.0);
+            }
+        }
+        page
+    }
+
+    #[test]
+    fn the_sags_of_one_pass_are_those_of_each_family_alone() {
+        for (nx, nz) in [(2, 2), (2, 7), (9, 2), (10, 8), (31, 17)] {
+            let page = rough_page(nx, nz);
+            let (sx, sz, seconds) = sags(&page, nx, nz);
+            assert_eq!(
+                sx.to_bits(),
+                sag(&page, nx, nz, true).to_bits(),
+                "{nx}x{nz}"
+            );
+            assert_eq!(
+                sz.to_bits(),
+                sag(&page, nx, nz, false).to_bits(),
+                "{nx}x{nz}"
+            );
+            if nx > 2 && nz > 2 {
+                assert!(sx > 0.0 && sz > 0.0, "the wave bends both ways: {sx} {sz}");
+            }
+            // The tables are the differences each line's intervals predict from.
+            for j in 0..nz {
+                for i in 0..nx {
+                    let row = |i: usize| page[j * nx + i];
+                    let column = |j: usize| page[j * nx + i];
+                    let (ax, az) = (seconds.along_x[j * nx + i], seconds.along_z[j * nx + i]);
+                    assert_eq!(ax.to_bits(), grid::second_difference(row, nx, i).to_bits());
+                    assert_eq!(
+                        az.to_bits(),
+                        grid::second_difference(column, nz, j).to_bits()
+                    );
+                }
+            }
+        }
     }
 
     #[test]

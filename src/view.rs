@@ -178,6 +178,34 @@ impl Projection {
         (x * self.ct - z * self.st, y * self.cp + zp * self.sp)
     }
 
+    /// The point (X, U) of a world point in the unscaled page plane, what
+    /// [`Projection::extent`] boxes: [`Projection::plane_to_page`] of it is exactly
+    /// [`Projection::to_page`] of the world point, and does not depend on the fit, so
+    /// one pass can both box the points and keep them for the page.
+    #[inline]
+    pub fn plane(&self, x: f64, y: f64, z: f64) -> DVec2 {
+        let (px, pu) = self.xu(x, y, z);
+        DVec2::new(px, pu)
+    }
+
+    /// The page point of a point of [`Projection::plane`] (with this projection's
+    /// rotation and normalisation): the fit's scale and offset.
+    #[inline]
+    pub fn plane_to_page(&self, q: DVec2) -> DVec2 {
+        DVec2::new(self.ox + self.scale * q.x, self.oy - self.scale * q.y)
+    }
+
+    /// The box of [`Projection::extent`] grown by one point of [`Projection::plane`]
+    /// (skipped if not finite).
+    #[inline]
+    pub fn extend_extent(e: [f64; 4], q: DVec2) -> [f64; 4] {
+        if q.x.is_finite() && q.y.is_finite() {
+            Self::union_extent(e, [q.x, q.x, q.y, q.y])
+        } else {
+            e
+        }
+    }
+
     /// Scales and centres the projection so that every given world point lands inside
     /// the page less its margins. Points with a NaN y are skipped.
     pub fn fit(
@@ -195,14 +223,9 @@ impl Projection {
     /// of parts of the points combine with [`Projection::union_extent`] to exactly the
     /// box of all of them (least and greatest values, in any order).
     pub fn extent(&self, points: impl Iterator<Item = (f64, f64, f64)>) -> [f64; 4] {
-        let mut e = Self::EMPTY_EXTENT;
-        for (x, y, z) in points {
-            let (px, pu) = self.xu(x, y, z);
-            if px.is_finite() && pu.is_finite() {
-                e = Self::union_extent(e, [px, px, pu, pu]);
-            }
-        }
-        e
+        points.fold(Self::EMPTY_EXTENT, |e, (x, y, z)| {
+            Self::extend_extent(e, self.plane(x, y, z))
+        })
     }
 
     /// The box of no point.
@@ -249,8 +272,7 @@ impl Projection {
     /// Page point (millimetres, Y down) of a world point; NaN where y is NaN.
     #[inline]
     pub fn to_page(&self, x: f64, y: f64, z: f64) -> DVec2 {
-        let (px, pu) = self.xu(x, y, z);
-        DVec2::new(self.ox + self.scale * px, self.oy - self.scale * pu)
+        self.plane_to_page(self.plane(x, y, z))
     }
 
     /// The affine map world (x, y, z, 1) → page (X, Y, depth) as a matrix, depth in
