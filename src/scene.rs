@@ -1267,8 +1267,9 @@ impl Lines3<'_> {
         // a batch of lines (each with the strip before it) at a time: freed buffers of one
         // batch serve the next, so the copy laid out never coexists with all the traced
         // buffers. A batch is laid out (on one thread, in order) while the next is traced,
-        // so that the threads are not left idle while it is. The pieces of one strip go into one buffer (points, and where each piece
-        // ends): one allocation per strip rather than per piece.
+        // so that the threads are not left idle meanwhile. The pieces of one strip go into
+        // one buffer (points, and where each piece ends): one allocation per strip rather
+        // than per piece.
         type Strip = (Vec<DVec2>, Vec<(usize, Traced)>);
         type LineAndStrip = ((Vec<DVec2>, Traced), Option<Strip>);
         let shares = budget.shares;
