@@ -1726,15 +1726,7 @@ mod tests {
         ]
     }
 
-    /// A fixed seed, so that a run of the suite is reproducible and cannot fail by chance;
-    /// `PROPTEST_RNG_SEED=N` hunts with another one.
-    fn config(cases: u32) -> ProptestConfig {
-        let mut c = ProptestConfig::with_cases(cases);
-        if std::env::var_os("PROPTEST_RNG_SEED").is_none() {
-            c.rng_seed = proptest::test_runner::RngSeed::Fixed(20261214);
-        }
-        c
-    }
+    use crate::proptest_config as config;
 
     proptest! {
         #![proptest_config(config(2000))]

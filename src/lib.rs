@@ -25,3 +25,15 @@ pub mod view;
 pub use drawing::{Drawing, Family, Page, Path};
 pub use error::{Error, Result};
 pub use scene::{plot, Lines, Occlusion, Scene};
+
+/// The proptest settings of the unit tests: `cases` cases from a fixed seed, so that a run
+/// of the suite is reproducible and cannot fail by chance (failures found are kept in
+/// `proptest-regressions/` either way); `PROPTEST_RNG_SEED=N` hunts with another seed.
+#[cfg(test)]
+pub(crate) fn proptest_config(cases: u32) -> proptest::test_runner::Config {
+    let mut c = proptest::test_runner::Config::with_cases(cases);
+    if std::env::var_os("PROPTEST_RNG_SEED").is_none() {
+        c.rng_seed = proptest::test_runner::RngSeed::Fixed(20261214);
+    }
+    c
+}

@@ -935,13 +935,8 @@ mod tests {
     }
 
     proptest! {
-        #![proptest_config({
-            let mut c = ProptestConfig::default();
-            if std::env::var_os("PROPTEST_RNG_SEED").is_none() {
-                c.rng_seed = proptest::test_runner::RngSeed::Fixed(20261214);
-            }
-            c
-        })]
+        // As many cases as PROPTEST_CASES asks for (256 by default), from a fixed seed.
+        #![proptest_config(crate::proptest_config(ProptestConfig::default().cases))]
 
         #[test]
         fn simplify_matches_the_reference(

@@ -442,15 +442,8 @@ mod tests {
     }
 
     proptest! {
-        // A fixed seed, so that a run of the suite is reproducible; PROPTEST_RNG_SEED=N
-        // hunts with another one.
-        #![proptest_config({
-            let mut c = ProptestConfig::default();
-            if std::env::var_os("PROPTEST_RNG_SEED").is_none() {
-                c.rng_seed = proptest::test_runner::RngSeed::Fixed(20261214);
-            }
-            c
-        })]
+        // As many cases as PROPTEST_CASES asks for (256 by default), from a fixed seed.
+        #![proptest_config(crate::proptest_config(ProptestConfig::default().cases))]
 
         #[test]
         fn parses_back_within_half_a_unit(v in finite(), decimals in 0u32..=12) {
