@@ -1337,11 +1337,13 @@ impl Lines3<'_> {
         let mut pending = batches.next().map(|b| (b, trace_batch(b)));
         while let Some((batch, traced)) = pending.take() {
             let next = batches.next();
-            let ((), traced_next) = rayon::join(
-                || lay_out(batch, traced),
-                || next.map(|b| (b, trace_batch(b))),
-            );
-            pending = traced_next;
+            // The layout stays on this thread: the items grow to tens of megabytes, and
+            // grown by a worker thread they came from its own malloc arena, which copies
+            // where the main one remaps (a peak up to 20 MB higher at grid 1000).
+            rayon::in_place_scope(|scope| {
+                scope.spawn(|_| pending = next.map(|b| (b, trace_batch(b))));
+                lay_out(batch, traced);
+            });
         }
         let traced = self.settle(budget, &mut items);
         (items, traced)
