@@ -1624,7 +1624,7 @@ impl Lin {
         lerp(self.x0, self.x1, self.v0, self.v1, x)
     }
 
-    /// The lower bound of `r`, as [`Inputs::lin`] resolves it.
+    /// The lower bound of `r`.
     fn lo_of(r: &Rec) -> Lin {
         Lin {
             x0: r.x0,
@@ -1652,17 +1652,10 @@ impl Inputs<'_> {
         match s {
             Src::Old { r, hi } => {
                 let rec = &self.group[r as usize];
-                let (v0, v1, id) = if hi {
-                    (rec.hi0, rec.hi1, rec.hi_id)
+                if hi {
+                    Lin::hi_of(rec)
                 } else {
-                    (rec.lo0, rec.lo1, rec.lo_id)
-                };
-                Lin {
-                    x0: rec.x0,
-                    v0,
-                    x1: rec.x1,
-                    v1,
-                    id,
+                    Lin::lo_of(rec)
                 }
             }
             Src::Line(j) => seg_lin(self.line, j as usize, self.line_id),
@@ -1753,8 +1746,9 @@ impl Emitter {
                 .iter()
                 .zip(bands)
                 .all(|(a, b)| a.0.id == inp.id(b.lo) && a.1.id == inp.id(b.hi));
-        self.end = None;
         if same {
+            // Grown by a push without end values: `flush` interpolates them.
+            self.end = None;
             self.x1 = t;
             // Same segments; within one epoch the copies are identical, and across epochs
             // the latest copy's ends are nearest to t (an old slab's own ends give its
