@@ -239,9 +239,9 @@ mod tests {
 
     #[test]
     fn exact_document_with_layers() {
-        // The layout the `svg` crate printed, which outputs made before the direct
-        // writer have: attributes in name order, one element a line, and a layer whose
-        // strokes are all too short to draw closed as an empty element.
+        // The layout every earlier output has: attributes in name order, one element a
+        // line, and a layer whose strokes are all too short to draw closed as an empty
+        // element. Pinned here so that a change of the `svg` crate cannot move it.
         let d = drawing(vec![]);
         let stroke = |pen, pts: &[(f64, f64)]| crate::strokes::Stroke {
             pen,
