@@ -163,42 +163,13 @@ pub fn auto_clip(expr: &Expression, grid: &Grid) -> Option<AutoClip> {
     if v.len() < 8 {
         return None;
     }
-    // Three selections instead of a sort: this runs on every plot. The median's selection
-    // leaves the values below it before it and those above after it, so the other two
-    // select in those halves only, one on each thread (an order statistic is one value,
-    // however it is found).
-    let rank = |p: f64| ((v.len() - 1) as f64 * p).round() as usize;
-    let (k02, k50, k98) = (rank(0.02), rank(0.5), rank(0.98));
-    let (below, &mut q50, above) = v.select_nth_unstable_by(k50, f64::total_cmp);
-    let (q02, q98) = rayon::join(
-        || {
-            if k02 < k50 {
-                *below.select_nth_unstable_by(k02, f64::total_cmp).1
-            } else {
-                q50
-            }
-        },
-        || {
-            if k98 > k50 {
-                *above
-                    .select_nth_unstable_by(k98 - k50 - 1, f64::total_cmp)
-                    .1
-            } else {
-                q50
-            }
-        },
-    );
-    // In the total order: the same whatever order the selections left `v` in.
-    let lo = v
-        .iter()
-        .copied()
-        .min_by(f64::total_cmp)
-        .unwrap_or(f64::INFINITY);
-    let hi = v
-        .iter()
-        .copied()
-        .max_by(f64::total_cmp)
-        .unwrap_or(f64::NEG_INFINITY);
+    let Stats {
+        q02,
+        q50,
+        q98,
+        lo,
+        hi,
+    } = order_stats(&mut v);
     let spread = q98 - q02;
     let mut clip = Clip::NONE;
     let mut poles = Vec::new();
@@ -218,19 +189,106 @@ pub fn auto_clip(expr: &Expression, grid: &Grid) -> Option<AutoClip> {
     (!poles.is_empty() && clip.lo < clip.hi).then_some(AutoClip { clip, poles })
 }
 
+/// The order statistics [`auto_clip`] uses, of the finite values `v` (at least one; left
+/// in some order).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Stats {
+    q02: f64,
+    q50: f64,
+    q98: f64,
+    /// The least and the greatest value.
+    lo: f64,
+    hi: f64,
+}
+
+/// [`Stats`] of `v`, nearest-rank percentiles.
+fn order_stats(v: &mut [f64]) -> Stats {
+    // Three selections instead of a sort: this runs on every plot. The median's selection
+    // leaves the values below it before it and those above after it, so the other two
+    // select in those halves only, one on each thread (an order statistic is one value,
+    // however it is found).
+    let rank = |p: f64| ((v.len() - 1) as f64 * p).round() as usize;
+    let (k02, k50, k98) = (rank(0.02), rank(0.5), rank(0.98));
+    let (below, &mut q50, above) = v.select_nth_unstable_by(k50, f64::total_cmp);
+    // Each selection also leaves the values beyond its rank on its far side: the least
+    // value lies among the 2 % below q02, the greatest among those above q98, so only
+    // those are searched for them (in the total order, so the same whatever order the
+    // selections left them in).
+    let ((q02, lo), (q98, hi)) = rayon::join(
+        || {
+            if k02 < k50 {
+                let (tail, &mut q, _) = below.select_nth_unstable_by(k02, f64::total_cmp);
+                (q, tail.iter().copied().fold(q, total_min))
+            } else {
+                (q50, below.iter().copied().fold(q50, total_min))
+            }
+        },
+        || {
+            if k98 > k50 {
+                let (_, &mut q, tail) = above.select_nth_unstable_by(k98 - k50 - 1, f64::total_cmp);
+                (q, tail.iter().copied().fold(q, total_max))
+            } else {
+                (q50, above.iter().copied().fold(q50, total_max))
+            }
+        },
+    );
+    Stats {
+        q02,
+        q50,
+        q98,
+        lo,
+        hi,
+    }
+}
+
+/// The lesser of two values in the total order.
+fn total_min(a: f64, b: f64) -> f64 {
+    if b.total_cmp(&a).is_lt() {
+        b
+    } else {
+        a
+    }
+}
+
+/// The greater of two values in the total order.
+fn total_max(a: f64, b: f64) -> f64 {
+    if b.total_cmp(&a).is_gt() {
+        b
+    } else {
+        a
+    }
+}
+
+/// The greatest sample of `sign`·f and where it is: the first in row order (x fastest)
+/// if several are equal; −∞ at the domain's first corner if none is greater than −∞.
+fn first_greatest(grid: &Grid, sign: f64) -> (f64, (f64, f64)) {
+    // Rows in parallel: each row's first greatest, then the first of those with the
+    // greatest value (a later row only if greater).
+    use rayon::prelude::*;
+    let (best, at) = (0..grid.nz())
+        .into_par_iter()
+        .map(|j| {
+            let (mut best, mut at) = (f64::NEG_INFINITY, None);
+            for i in 0..grid.nx() {
+                let y = sign * grid.y(i, j);
+                if y > best {
+                    (best, at) = (y, Some((grid.xs[i], grid.zs[j])));
+                }
+            }
+            (best, at)
+        })
+        .reduce(
+            || (f64::NEG_INFINITY, None),
+            |a, b| if b.0 > a.0 { b } else { a },
+        );
+    (best, at.unwrap_or((grid.xs[0], grid.zs[0])))
+}
+
 /// Probes the most extreme sample of `sign`·f for divergence (see [`auto_clip`]);
 /// returns where it was found.
 fn diverges(expr: &Expression, grid: &Grid, sign: f64, median: f64) -> Option<(f64, f64)> {
     let (nx, nz) = (grid.nx(), grid.nz());
-    let (mut best, mut at) = (f64::NEG_INFINITY, (0.0, 0.0));
-    for j in 0..nz {
-        for i in 0..nx {
-            let y = sign * grid.y(i, j);
-            if y > best {
-                (best, at) = (y, (grid.xs[i], grid.zs[j]));
-            }
-        }
-    }
+    let (best, at) = first_greatest(grid, sign);
     let reach = best - median;
     if reach.is_nan() || reach <= 0.0 {
         return None;
@@ -706,6 +764,98 @@ pub fn distance_to_segment(p: DVec2, a: DVec2, b: DVec2) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Values with ties, signed zeros, infinities and a wide range, from a seed.
+    fn awkward_values(seed: u64, n: usize) -> Vec<f64> {
+        let mut state = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        let pool = [
+            0.0,
+            -0.0,
+            1.0,
+            -1.0,
+            1e300,
+            -1e300,
+            3.5,
+            f64::MIN_POSITIVE,
+            2.0,
+        ];
+        (0..n)
+            .map(|_| {
+                state = state
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                let r = state >> 33;
+                if r.is_multiple_of(3) {
+                    pool[(r as usize / 3) % pool.len()]
+                } else {
+                    (r % 2001) as f64 - 1000.0
+                }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn order_statistics_are_those_of_a_sort() {
+        for seed in 0..40 {
+            for n in [8, 9, 50, 101, 1000] {
+                let mut v = awkward_values(seed, n);
+                let mut sorted = v.clone();
+                sorted.sort_by(f64::total_cmp);
+                let rank = |p: f64| sorted[((n - 1) as f64 * p).round() as usize];
+                let want = Stats {
+                    q02: rank(0.02),
+                    q50: rank(0.5),
+                    q98: rank(0.98),
+                    lo: sorted[0],
+                    hi: sorted[n - 1],
+                };
+                let got = order_stats(&mut v);
+                // Bit for bit: -0.0 and 0.0 are told apart.
+                let bits = |s: Stats| [s.q02, s.q50, s.q98, s.lo, s.hi].map(f64::to_bits);
+                assert_eq!(bits(got), bits(want), "seed {seed}, n {n}");
+            }
+        }
+    }
+
+    #[test]
+    fn the_first_greatest_sample_is_the_one_a_row_scan_finds() {
+        for seed in 0..40 {
+            for (nx, nz) in [(1, 1), (3, 1), (1, 4), (7, 5), (40, 33)] {
+                let mut ys = awkward_values(seed, nx * nz);
+                // Holes, and on some grids nothing but holes and -inf.
+                for (k, y) in ys.iter_mut().enumerate() {
+                    if k % 7 == (seed % 7) as usize || seed % 13 == 0 {
+                        *y = if k % 2 == 0 {
+                            f64::NAN
+                        } else {
+                            f64::NEG_INFINITY
+                        };
+                    }
+                }
+                let grid = Grid {
+                    xs: (0..nx).map(|i| i as f64).collect(),
+                    zs: (0..nz).map(|j| 10.0 + j as f64).collect(),
+                    ys,
+                };
+                for sign in [1.0, -1.0] {
+                    let (mut best, mut at) = (f64::NEG_INFINITY, (grid.xs[0], grid.zs[0]));
+                    for j in 0..nz {
+                        for i in 0..nx {
+                            let y = sign * grid.y(i, j);
+                            if y > best {
+                                (best, at) = (y, (grid.xs[i], grid.zs[j]));
+                            }
+                        }
+                    }
+                    let got = first_greatest(&grid, sign);
+                    assert_eq!(got.0.to_bits(), best.to_bits(), "seed {seed} {nx}x{nz}");
+                    assert_eq!(got.1, at, "seed {seed} {nx}x{nz} sign {sign}");
+                }
+            }
+        }
+    }
 
     #[test]
     fn spaced_hits_both_ends_and_never_overflows() {
