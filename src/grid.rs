@@ -505,6 +505,21 @@ impl<'a, F: FnMut(f64) -> f64, P: Fn(f64, f64) -> DVec2> Tracer<'a, F, P> {
         }
     }
 
+    /// Whether an interval of predicted sag `bend`, `kept` at both ends, is straight
+    /// enough as it is: sampled adaptively, and the samples around it say the curve is
+    /// straight to well within the tolerance (no evaluation needed).
+    #[inline]
+    fn predicted_straight(&self, kept: bool, bend: f64) -> bool {
+        kept && matches!(self.refine, Refine::Adaptive(tol) if bend < PREDICTED_FRACTION * tol)
+    }
+
+    /// Ends a [`Tracer::predicted_straight`] interval at `pb`, its far end's page point.
+    #[inline]
+    fn take_straight(&mut self, pb: DVec2, bend: f64) {
+        self.max_dev = self.max_dev.max(bend);
+        self.push(pb);
+    }
+
     /// [`Tracer::start`] with the page point `p` of (t, y) known (used only where y is
     /// kept): `page` is not called for it.
     pub fn start_at(&mut self, y: f64, p: DVec2) {
@@ -525,12 +540,9 @@ impl<'a, F: FnMut(f64) -> f64, P: Fn(f64, f64) -> DVec2> Tracer<'a, F, P> {
         bend: f64,
     ) {
         // The common case up front, as in `segment`: no page point needed but the end's.
-        if let Refine::Adaptive(tol) = self.refine {
-            if bend < PREDICTED_FRACTION * tol && self.clip.keeps(ya) && self.clip.keeps(yb) {
-                self.max_dev = self.max_dev.max(bend);
-                self.push(pb);
-                return;
-            }
+        if self.predicted_straight(self.clip.keeps(ya) && self.clip.keeps(yb), bend) {
+            self.take_straight(pb, bend);
+            return;
         }
         self.known = [
             self.clip.keeps(ya).then_some((ta, ya, pa)),
@@ -562,12 +574,9 @@ impl<'a, F: FnMut(f64) -> f64, P: Fn(f64, f64) -> DVec2> Tracer<'a, F, P> {
             Refine::Uniform(_) => self.piece(ta, ya, tb, yb, MAX_DEPTH),
             Refine::Adaptive(tol) => {
                 let kept = self.clip.keeps(ya) && self.clip.keeps(yb);
-                if kept && bend < PREDICTED_FRACTION * tol {
-                    // The samples around it say the curve is straight to well within the
-                    // tolerance here: no evaluation needed.
-                    self.max_dev = self.max_dev.max(bend);
+                if self.predicted_straight(kept, bend) {
                     let p = self.page_of(tb, yb);
-                    self.push(p);
+                    self.take_straight(p, bend);
                 } else if kept {
                     self.thirds(ta, ya, tb, yb, tol, 0);
                 } else {
