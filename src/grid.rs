@@ -241,8 +241,9 @@ fn order_stats(v: &mut [f64]) -> Stats {
     }
 }
 
-/// The lesser of two values in the total order.
-fn total_min(a: f64, b: f64) -> f64 {
+/// The lesser of two values in the total order (`a` if they are equal there), so
+/// that no NaN is swallowed and −0 and +0 are told apart whatever the grouping.
+pub(crate) fn total_min(a: f64, b: f64) -> f64 {
     if b.total_cmp(&a).is_lt() {
         b
     } else {
@@ -250,8 +251,9 @@ fn total_min(a: f64, b: f64) -> f64 {
     }
 }
 
-/// The greater of two values in the total order.
-fn total_max(a: f64, b: f64) -> f64 {
+/// The greater of two values in the total order (`a` if they are equal there), so
+/// that no NaN is swallowed and −0 and +0 are told apart whatever the grouping.
+pub(crate) fn total_max(a: f64, b: f64) -> f64 {
     if b.total_cmp(&a).is_gt() {
         b
     } else {

@@ -241,12 +241,12 @@ impl Projection {
     /// the points are grouped.
     #[inline]
     pub fn union_extent(a: [f64; 4], b: [f64; 4]) -> [f64; 4] {
-        let lt = |p: f64, q: f64| p.total_cmp(&q).is_lt();
+        use crate::grid::{total_max, total_min};
         [
-            if lt(b[0], a[0]) { b[0] } else { a[0] },
-            if lt(a[1], b[1]) { b[1] } else { a[1] },
-            if lt(b[2], a[2]) { b[2] } else { a[2] },
-            if lt(a[3], b[3]) { b[3] } else { a[3] },
+            total_min(a[0], b[0]),
+            total_max(a[1], b[1]),
+            total_min(a[2], b[2]),
+            total_max(a[3], b[3]),
         ]
     }
 
