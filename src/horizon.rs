@@ -630,11 +630,12 @@ impl Horizon {
         out: &mut PieceBuf,
         mut hidden: Option<&mut PieceBuf>,
     ) {
-        let mut list = [(&[][..], 0u64); MAX_ANCHORS];
+        let unused = std::cell::Cell::new(0);
+        let mut list = [(&[][..], 0u64, &unused); MAX_ANCHORS];
         let mut count = 0;
         for a in anchors {
             assert!(count < MAX_ANCHORS, "at most {MAX_ANCHORS} anchors");
-            list[count] = (&a.pts[..], a.id);
+            list[count] = (&a.pts[..], a.id, &a.hint);
             count += 1;
         }
         let anchors = &list[..count];
@@ -729,7 +730,7 @@ impl Horizon {
     fn merge_monotone(
         &mut self,
         line: &[DVec2],
-        anchors: &[(&[DVec2], u64)],
+        anchors: &[(&[DVec2], u64, &std::cell::Cell<usize>)],
         out: &mut PieceBuf,
         hidden_out: Option<&mut PieceBuf>,
     ) {
@@ -770,7 +771,9 @@ impl Horizon {
         let mut j = 0usize; // current segment of the line: line[j]..line[j+1]
         let mut ks = [0usize; MAX_ANCHORS];
         for (kn, an) in ks.iter_mut().zip(anchors) {
-            *kn = an.0.partition_point(|p| p.x <= a).saturating_sub(1);
+            let c = count_at_or_before(an.0, a, an.2.get());
+            an.2.set(c);
+            *kn = c.saturating_sub(1);
         }
         // The anchors with a segment, in order, with the page X they span: looked at in
         // every step of the sweep.
@@ -1512,17 +1515,41 @@ fn anchor_value(anchor: &[DVec2], x: f64) -> Option<f64> {
     (p.y.is_finite() && q.y.is_finite()).then_some(y)
 }
 
+/// How many of `pts` (strictly increasing in X) lie at or before page X `x`: the
+/// `partition_point` of `p.x <= x`, found by stepping from `hint` (the answer last time)
+/// when it is near. The pieces of a strip come in page order, each searching the long
+/// line in front of it a little farther on than the one before.
+fn count_at_or_before(pts: &[DVec2], x: f64, hint: usize) -> usize {
+    /// Steps from the hint before a binary search takes over.
+    const NEAR: usize = 8;
+    let n = pts.len();
+    let mut c = hint.min(n);
+    for _ in 0..NEAR {
+        if c < n && pts[c].x <= x {
+            c += 1;
+        } else if c > 0 && !(pts[c - 1].x <= x) {
+            c -= 1;
+        } else {
+            return c;
+        }
+    }
+    pts.partition_point(|p| p.x <= x)
+}
+
 /// A line prepared to be the anchor of later lines: the surface joins them, so the strip
 /// between a line and its anchor is covered.
 ///
 /// Its points have strictly increasing page X; a point with a NaN Y marks a break (the
 /// segments on both sides of it are undefined), so holes in the anchor stay open.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone)]
 pub struct Anchor<'a> {
     /// Borrowed when the line is already finite and strictly increasing in X.
     pts: Points<'a>,
     /// Identifier of its first segment (see [`fresh_ids`]).
     id: u64,
+    /// Where the last search in `pts` ended ([`count_at_or_before`]): a hint, never
+    /// part of what the anchor is.
+    hint: std::cell::Cell<usize>,
 }
 
 impl<'a> Anchor<'a> {
@@ -1530,6 +1557,21 @@ impl<'a> Anchor<'a> {
     /// not strictly monotone in page X (a vertical line, for one): such a line joins no
     /// strip.
     pub fn new(line: &'a [DVec2]) -> Option<Anchor<'a>> {
+        // A strip piece, one segment: a million of them at grid 1000. Kept in place, not
+        // on the heap, and decided here as the general tests below would.
+        if let &[a, b] = line {
+            if a.is_finite() && b.is_finite() && a.x != b.x {
+                return Some(Anchor {
+                    id: fresh_ids(2),
+                    pts: if a.x < b.x {
+                        Points::Borrowed(line)
+                    } else {
+                        Points::Pair([b, a])
+                    },
+                    hint: Default::default(),
+                });
+            }
+        }
         if line.len() >= 2
             && line.windows(2).all(|w| w[1].x > w[0].x && w[1].is_finite())
             && line[0].is_finite()
@@ -1537,6 +1579,7 @@ impl<'a> Anchor<'a> {
             return Some(Anchor {
                 id: fresh_ids(line.len()),
                 pts: Points::Borrowed(line),
+                hint: Default::default(),
             });
         }
         // A finite line that runs right to left (a strip piece, say): what the general
@@ -1547,12 +1590,8 @@ impl<'a> Anchor<'a> {
         {
             return Some(Anchor {
                 id: fresh_ids(line.len()),
-                // A strip piece is one segment: kept in place, not on the heap (a
-                // million of them at grid 1000).
-                pts: match line {
-                    &[a, b] => Points::Pair([b, a]),
-                    _ => Points::Owned(line.iter().rev().copied().collect()),
-                },
+                pts: Points::Owned(line.iter().rev().copied().collect()),
+                hint: Default::default(),
             });
         }
         // The runs of finite points (repeats dropped); a run of one point is a lone point
@@ -1586,7 +1625,15 @@ impl<'a> Anchor<'a> {
         pts.windows(2).all(|w| w[1].x > w[0].x).then(|| Anchor {
             id: fresh_ids(pts.len()),
             pts: Points::Owned(pts),
+            hint: Default::default(),
         })
+    }
+}
+
+impl PartialEq for Anchor<'_> {
+    /// The same points and identifiers; the search hint is not compared.
+    fn eq(&self, o: &Self) -> bool {
+        self.pts == o.pts && self.id == o.id
     }
 }
 
@@ -2470,6 +2517,34 @@ mod perturbation {
             prev = Some(l.clone());
         }
         total
+    }
+
+    proptest! {
+        #![proptest_config(crate::proptest_config(256))]
+        /// The search from a hint finds what a binary search finds, wherever the hint is,
+        /// at, between, before and after the points.
+        #[test]
+        fn a_hinted_search_finds_the_partition_point(
+            steps in prop::collection::vec(1u8..4, 0..40),
+            probes in prop::collection::vec((-2i32..130, 0usize..50), 1..20),
+        ) {
+            let mut x = 0.0;
+            let pts: Vec<DVec2> = steps
+                .iter()
+                .map(|&s| {
+                    x += f64::from(s);
+                    DVec2::new(x, 0.0)
+                })
+                .collect();
+            for &(at, hint) in &probes {
+                let at = f64::from(at) * 0.5;
+                prop_assert_eq!(
+                    count_at_or_before(&pts, at, hint),
+                    pts.partition_point(|p| p.x <= at),
+                    "at {} from hint {} in {:?}", at, hint, steps
+                );
+            }
+        }
     }
 
     proptest! {

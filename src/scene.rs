@@ -866,11 +866,28 @@ fn build(
 /// fills the page less its margins and is centred: refinement can find points beyond the
 /// grid samples that the first fit saw. The map is a similarity, so relative errors keep.
 fn refit(items: &mut Items, proj: Projection, page: Page, margin: f64) -> Projection {
-    let (mut lo, mut hi) = (DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY));
-    for p in items.points.iter().filter(|p| p.is_finite()) {
-        lo = DVec2::new(lo.x.min(p.x), lo.y.min(p.y));
-        hi = DVec2::new(hi.x.max(p.x), hi.y.max(p.y));
-    }
+    use rayon::prelude::*;
+    type Boxed = (DVec2, DVec2);
+    let empty = (DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY));
+    let join = |(lo, hi): Boxed, (a, b): Boxed| {
+        (
+            DVec2::new(lo.x.min(a.x), lo.y.min(a.y)),
+            DVec2::new(hi.x.max(b.x), hi.y.max(b.y)),
+        )
+    };
+    // Boxed in fixed chunks, in parallel, and the chunks' boxes joined in order: the same
+    // box whatever the threads (the points are finite, and `min`, `max` of finite values
+    // depend on their order only for the sign of a zero, which is then fixed too).
+    let boxes: Vec<Boxed> = items
+        .points
+        .par_chunks(REFIT_CHUNK)
+        .map(|c| {
+            c.iter()
+                .filter(|p| p.is_finite())
+                .fold(empty, |b, &p| join(b, (p, p)))
+        })
+        .collect();
+    let (lo, hi) = boxes.into_iter().fold(empty, join);
     if !(lo.x <= hi.x && lo.y <= hi.y) {
         return proj;
     }
@@ -898,7 +915,6 @@ fn refit(items: &mut Items, proj: Projection, page: Page, margin: f64) -> Projec
         DVec2::new(q.x.clamp(0.0, page.width), q.y.clamp(0.0, page.height))
     };
     // Each point on its own: the threads change nothing.
-    use rayon::prelude::*;
     items
         .points
         .par_iter_mut()
@@ -916,6 +932,10 @@ fn refit(items: &mut Items, proj: Projection, page: Page, margin: f64) -> Projec
         ..proj
     }
 }
+
+/// Points per chunk of the refit's parallel box: large enough that a chunk costs far more
+/// than handing it to a thread.
+const REFIT_CHUNK: usize = 1 << 16;
 
 /// Builds the lines of a scene from the lattice of samples.
 struct Lines3<'a> {
@@ -1528,8 +1548,10 @@ pub fn remove_hidden_with(items: &Items, tolerance: f64, shallow: f64, want_hidd
 struct Collector {
     paths: Vec<Path>,
     reach: Vec<[f64; 2]>,
-    /// Per kind (visible, underside, hidden), family and grid index: the last path.
-    last: Vec<Vec<usize>>,
+    /// Per kind (visible, underside, hidden), family and grid index: the last path and
+    /// its last point (kept here so that telling whether a piece continues it needs no
+    /// visit to the path itself).
+    last: Vec<Vec<(usize, DVec2)>>,
     /// Per family and grid index.
     chains: Vec<Vec<Option<Chain>>>,
     /// The current item's first point, the curve's item before it if it continues that
@@ -1550,7 +1572,7 @@ impl Collector {
         Collector {
             paths: Vec::new(),
             reach: Vec::new(),
-            last: vec![vec![usize::MAX; lines]; 6],
+            last: vec![vec![(usize::MAX, DVec2::NAN); lines]; 6],
             chains: vec![vec![None; lines]; 2],
             first: DVec2::NAN,
             before: None,
@@ -1576,22 +1598,20 @@ impl Collector {
     /// Adds `piece` of `kind` of the current item, with its reach: it continues the last
     /// path of its kind and curve if it starts within [`JOIN_MM`] of its end.
     fn add(&mut self, item: &Item, kind: Kind, piece: &[DVec2], mut r: [f64; 2]) {
-        let slot = &mut self.last[kind as usize * 2 + item.family as usize][item.line];
-        if let Some(path) = self.paths.get_mut(*slot) {
-            if path
-                .points
-                .last()
-                .is_some_and(|l| l.distance(piece[0]) <= JOIN_MM)
-            {
-                path.points.extend_from_slice(&piece[1..]);
-                self.reach[*slot][1] = r[1];
-                if kind != Kind::Hidden {
-                    self.touched = Some(*slot);
-                }
-                return;
+        let (slot, tail) = &mut self.last[kind as usize * 2 + item.family as usize][item.line];
+        let end = *piece.last().expect("a piece has points");
+        // A path is never empty, so a slot that names one has its last point in `tail`.
+        if *slot < self.paths.len() && tail.distance(piece[0]) <= JOIN_MM {
+            self.paths[*slot].points.extend_from_slice(&piece[1..]);
+            *tail = end;
+            self.reach[*slot][1] = r[1];
+            if kind != Kind::Hidden {
+                self.touched = Some(*slot);
             }
+            return;
         }
         *slot = self.paths.len();
+        *tail = end;
         if kind != Kind::Hidden {
             self.touched = Some(*slot);
         }
