@@ -916,10 +916,6 @@ impl Horizon {
                     continue;
                 }
                 let w = r.x1 - r.x0;
-                let (el, eh) = (
-                    tol * secant((r.lo1 - r.lo0) / w),
-                    tol * secant((r.hi1 - r.hi0) / w),
-                );
                 let v_is_vertex = v == line[j + 1].x;
                 let at_u = DVec2::new(u, pu);
                 let at_v = DVec2::new(v, pv);
@@ -928,14 +924,16 @@ impl Horizon {
                 // the bound can become the bound here where the general path would keep the
                 // old one. Nothing is cut here, so at worst a breakpoint that could have
                 // merged stays.
-                if q_in && pu < lu && pv < lv && (lu - pu > el || lv - pv > el) {
+                if q_in && pu < lu && pv < lv && clears(lu - pu, lv - pv, tol, (r.lo1 - r.lo0) / w)
+                {
                     pieces.add(at_u, at_v, true, !v_is_vertex, Kind::Visible);
                     let lo = seg_lin(line, j, line_id);
                     emit.push_one((u, v), (lo, Lin::hi_of(r)), (pu, hu, pv, hv), epoch, left);
                     u = v;
                     continue;
                 }
-                if q_in && pu > hu && pv > hv && (pu - hu > eh || pv - hv > eh) {
+                if q_in && pu > hu && pv > hv && clears(pu - hu, pv - hv, tol, (r.hi1 - r.hi0) / w)
+                {
                     pieces.add(at_u, at_v, true, !v_is_vertex, Kind::Underside);
                     let hi = seg_lin(line, j, line_id);
                     emit.push_one((u, v), (Lin::lo_of(r), hi), (lu, pu, lv, pv), epoch, left);
@@ -1392,6 +1390,29 @@ fn runs_along(group: &[Rec], (u, v, pu, pv): (f64, f64, f64, f64), m: f64, pm: f
     }
     (slope - best.1).abs() < TIE_SLOPE
 }
+
+/// Whether either vertical gap `gu`, `gv` (page mm) to a bound of slope `s` exceeds the
+/// tolerance `tol` measured perpendicular to the bound: `gu > e || gv > e` with
+/// `e = tol * secant(s)`, bit for bit, but without the square root where a gap exceeds
+/// `tol * (1 + |s|)`, which is never less than `e` as rounded (√(1 + s²) ≤ 1 + |s|, with
+/// room to spare above rounding unless |s| is below 1e−15, where both round to 1; the
+/// bound is used only for |s| < [`CHEAP_SLOPE`], where `1 + |s|` rounds by an ulp at
+/// most). In a dense wireframe most lines that leave the silhouette leave it by far more
+/// than the tolerance.
+#[inline]
+fn clears(gu: f64, gv: f64, tol: f64, s: f64) -> bool {
+    if s.abs() < CHEAP_SLOPE {
+        let bound = tol * (1.0 + s.abs());
+        if gu > bound || gv > bound {
+            return true;
+        }
+    }
+    let e = tol * secant(s);
+    gu > e || gv > e
+}
+
+/// Slopes (page mm per mm) below which [`clears`] tries its bound without a root first.
+const CHEAP_SLOPE: f64 = 1e8;
 
 /// √(1 + s²): how much farther, vertically, a line of slope `s` is than perpendicularly.
 #[inline]
@@ -2517,6 +2538,49 @@ mod perturbation {
             prev = Some(l.clone());
         }
         total
+    }
+
+    /// The bound of `clears` against the secant over a sweep of slopes: 512 mantissas at
+    /// every binary exponent the bound is used for.
+    #[test]
+    fn the_cheap_bound_is_never_below_the_secant() {
+        for k in -1074..27 {
+            for i in 0..512 {
+                let s = 2f64.powi(k) * (1.0 + f64::from(i) / 512.0);
+                if s.abs() < CHEAP_SLOPE {
+                    for tol in [0.01, 1.0, 0.3] {
+                        assert!(tol * secant(s) <= tol * (1.0 + s), "slope {s:e}, tol {tol}");
+                    }
+                }
+            }
+        }
+    }
+
+    proptest! {
+        #![proptest_config(crate::proptest_config(2048))]
+        /// The cheap bound of `clears` is never below the tolerance it stands for, so the
+        /// shortcut decides as the square root would, over slopes of every magnitude it
+        /// is used for and gaps on both sides of the tolerance.
+        #[test]
+        fn clears_decides_as_the_secant_does(
+            mantissa in 1.0f64..2.0,
+            exponent in -1074i32..27,
+            negative: bool,
+            tol in prop_oneof![Just(0.0), 1e-6f64..1.0, Just(0.01)],
+            gaps in (0.0f64..4.0, 0.0f64..4.0),
+        ) {
+            let s = mantissa * 2f64.powi(exponent) * if negative { -1.0 } else { 1.0 };
+            let e = tol * secant(s);
+            if s.abs() < CHEAP_SLOPE {
+                prop_assert!(e <= tol * (1.0 + s.abs()), "slope {:e}, tol {}", s, tol);
+            }
+            // Gaps near the tolerance, where the decision is close.
+            let (gu, gv) = (e * gaps.0, e * gaps.1);
+            prop_assert_eq!(clears(gu, gv, tol, s), gu > e || gv > e);
+            let next = f64::from_bits(e.to_bits() + 1);
+            prop_assert_eq!(clears(next, 0.0, tol, s), next > e);
+            prop_assert!(!clears(e, e, tol, s));
+        }
     }
 
     proptest! {
