@@ -77,19 +77,19 @@ struct Rec {
     lo1: f64,
     hi0: f64,
     hi1: f64,
-    /// Which straight segment each bound lies on (see [`fresh_ids`]): neighbouring slabs
+    /// Which straight segment each bound lies on (see [`Horizon::take_ids`]): neighbouring slabs
     /// whose bounds all lie on the same segments are merged.
     lo_id: u64,
     hi_id: u64,
 }
 
-/// Reserves `n` identifiers for the segments of a line. Identifiers are only ever compared
-/// for equality, so taking them from one process-wide counter keeps the output
-/// independent of their values (and of threads).
-fn fresh_ids(n: usize) -> u64 {
-    static NEXT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
-    NEXT.fetch_add(n as u64, std::sync::atomic::Ordering::Relaxed)
-}
+/// Identifiers each engine has for the segments it is given ([`Horizon::take_ids`]):
+/// engines take disjoint ranges, so that an anchor made for one engine and shown to
+/// another can never share an identifier with that one's own segments.
+const IDS_PER_ENGINE: u64 = 1 << 40;
+
+/// An anchor's identifier before the engine that first sees it gives it one.
+const NO_ID: u64 = u64::MAX;
 
 impl Rec {
     fn lo(&self, x: f64) -> f64 {
@@ -257,6 +257,10 @@ pub struct PieceBuf {
     pub starts: Vec<usize>,
     /// What each piece is.
     pub kinds: Vec<Kind>,
+    /// Whether each piece gets farther than the tolerance from the silhouette somewhere.
+    /// Always so, except for a piece with an end at the engine's cut
+    /// ([`Horizon::set_cut`]): it may go on beyond the cut, where it may be.
+    pub significant: Vec<bool>,
     /// For each piece, the page X to which its first and its last point could be carried
     /// on along its line while the line stays *shallow*: hidden, but never deeper inside
     /// the silhouette than the engine's shallow depth ([`Horizon::set_shallow`]). Equal to
@@ -297,6 +301,7 @@ impl PieceBuf {
         self.points.clear();
         self.starts.clear();
         self.kinds.clear();
+        self.significant.clear();
         self.reach.clear();
     }
 
@@ -329,6 +334,7 @@ impl PieceBuf {
         let lens: Vec<usize> = self.pieces().skip(first).map(|p| p.len()).collect();
         self.points[base..].reverse();
         self.kinds[first..].reverse();
+        self.significant[first..].reverse();
         self.reach[first..].reverse();
         for r in &mut self.reach[first..] {
             r.reverse();
@@ -365,12 +371,15 @@ struct Pieces<'a> {
     run_end: f64,
     /// The page X where the first deep stretch or seen stretch starts.
     first: Option<f64>,
+    /// The engine's cut ([`Horizon::set_cut`]), NaN if none.
+    cut: f64,
 }
 
 impl<'a> Pieces<'a> {
     /// Collects the pieces of a run from page X `start` to `end` (increasing) into `buf`.
-    fn new(buf: &'a mut PieceBuf, start: f64, end: f64) -> Self {
+    fn new(buf: &'a mut PieceBuf, start: f64, end: f64, cut: f64) -> Self {
         Pieces {
+            cut,
             buf,
             cur: None,
             significant: false,
@@ -432,15 +441,25 @@ impl<'a> Pieces<'a> {
     /// Ends the current piece; `next`: the page X where whatever follows it starts.
     fn close(&mut self, next: f64) {
         if let Some(start) = self.cur.take() {
-            if self.buf.points.len() - start >= 2 && self.significant {
-                let end = self.buf.points[self.buf.points.len() - 1].x;
+            let end = self.buf.points[self.buf.points.len() - 1].x;
+            // One that ends at the cut is kept whatever: beyond the cut it may be seen.
+            // (Within [`JOIN_MM`]: a line that crosses the cut next to a vertex meets it
+            // in a segment too short to be drawn.)
+            let near = |x: f64| (x - self.cut).abs() <= JOIN_MM;
+            let at_cut = near(self.buf.points[start].x) || near(end);
+            if self.buf.points.len() - start >= 2 && (self.significant || at_cut) {
                 let tail = self.ahead.unwrap_or(next);
                 self.buf.starts.push(start);
                 self.buf.kinds.push(self.kind);
+                self.buf.significant.push(self.significant);
                 self.buf
                     .reach
                     .push([self.head, if tail > end { tail } else { end }]);
-                if end > self.back {
+                // One kept only for the cut does not end a shallow stretch: it is most
+                // often dropped again, and then the reach runs on over it, as the whole
+                // line's would. (If the other side makes it seen, a later piece of this
+                // run may claim to reach back over it: a stretch within the tolerance.)
+                if end > self.back && self.significant {
                     self.back = end;
                 }
             } else {
@@ -473,6 +492,11 @@ pub struct Horizon {
     peak: usize,
     /// Buffers reused between merges.
     scratch: Scratch,
+    /// The page X of a cut beyond which another engine takes over, NaN if none
+    /// ([`Horizon::set_cut`]).
+    cut: f64,
+    /// The next segment identifier of this engine ([`Horizon::take_ids`]).
+    next_id: u64,
     /// The lower and upper bound of each band of the slab being read, over the interval
     /// being merged. Kept out of [`Scratch`], which is moved in and out per merge.
     ends: Vec<(Ends, Ends)>,
@@ -526,7 +550,32 @@ impl Horizon {
             peak: 0,
             scratch: Scratch::default(),
             ends: Vec::new(),
+            cut: f64::NAN,
+            next_id: {
+                static ENGINES: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+                let n = ENGINES.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                n.wrapping_mul(IDS_PER_ENGINE)
+            },
         }
+    }
+
+    /// Reserves `n` identifiers for the segments of a line. They are compared for
+    /// equality, and for age (the older of two equal bounds is kept), never for their
+    /// values: each engine counts its own, in the order it is given its lines, so the
+    /// output depends neither on their values nor on threads.
+    fn take_ids(&mut self, n: usize) -> u64 {
+        let id = self.next_id;
+        self.next_id += n as u64;
+        id
+    }
+
+    /// Declares that the lines this engine is given stop at page X `x`, where another
+    /// engine takes them over: a piece with an end there (within [`JOIN_MM`]) is kept
+    /// even where it is nowhere farther than the tolerance from the silhouette (it may be
+    /// beyond the cut), marked in [`PieceBuf::significant`]; the caller joins it to what
+    /// follows and decides.
+    pub fn set_cut(&mut self, x: f64) {
+        self.cut = x;
     }
 
     /// The visibility tolerance, page millimetres.
@@ -635,7 +684,12 @@ impl Horizon {
         let mut count = 0;
         for a in anchors {
             assert!(count < MAX_ANCHORS, "at most {MAX_ANCHORS} anchors");
-            list[count] = (&a.pts[..], a.id, &a.hint);
+            // An anchor is numbered when first seen, right after it is made: its segments
+            // are older than the line's, as the engine's preference needs.
+            if a.id.get() == NO_ID {
+                a.id.set(self.take_ids(a.pts.len()));
+            }
+            list[count] = (&a.pts[..], a.id.get(), &a.hint);
             count += 1;
         }
         let anchors = &list[..count];
@@ -696,6 +750,8 @@ impl Horizon {
                         out.points.remove(s0);
                         out.starts.remove(before);
                         out.kinds.remove(before);
+                        let significant = out.significant.remove(before);
+                        out.significant[before - 1] |= significant;
                         out.reach[before - 1][1] = out.reach.remove(before)[1];
                         for st in &mut out.starts[before..] {
                             *st -= 1;
@@ -734,13 +790,14 @@ impl Horizon {
         out: &mut PieceBuf,
         hidden_out: Option<&mut PieceBuf>,
     ) {
-        let line_id = fresh_ids(line.len());
+        let line_id = self.take_ids(line.len());
         let a = line[0].x;
         let b = line[line.len() - 1].x;
         self.seek(a);
         let tol = self.tolerance;
-        let mut pieces = Pieces::new(out, a, b);
-        let mut hidden_pieces = hidden_out.map(|h| Pieces::new(h, a, b));
+        let cut = self.cut;
+        let mut pieces = Pieces::new(out, a, b, cut);
+        let mut hidden_pieces = hidden_out.map(|h| Pieces::new(h, a, b, cut));
         // Borrowed field by field, so the scratch buffers need not be moved out and back.
         let Horizon {
             left,
@@ -1158,8 +1215,9 @@ impl Horizon {
         union_intervals(&mut cover);
 
         let expanded: Vec<(f64, f64)> = cover.iter().map(|&(l, h)| (l - tol, h + tol)).collect();
-        let mut pieces = Pieces::new(out, c, c);
-        let mut hidden_pieces = hidden_out.map(|h| Pieces::new(h, c, c));
+        // A vertical run is wholly on one side of a cut: nothing of it goes on beyond.
+        let mut pieces = Pieces::new(out, c, c, f64::NAN);
+        let mut hidden_pieces = hidden_out.map(|h| Pieces::new(h, c, c, f64::NAN));
         let lowest = cover.iter().map(|c| c.1).fold(f64::NEG_INFINITY, f64::max);
         let (mut hlo, mut hhi) = (points[0].y, points[0].y);
         for w in points.windows(2) {
@@ -1200,7 +1258,7 @@ impl Horizon {
         }
         zero.push((hlo, hhi));
         union_intervals(&mut zero);
-        let ids = fresh_ids(2 * zero.len());
+        let ids = self.take_ids(2 * zero.len());
         for (n, (lo, hi)) in zero.into_iter().enumerate() {
             self.left.push(Rec {
                 x0: c,
@@ -1548,7 +1606,7 @@ fn count_at_or_before(pts: &[DVec2], x: f64, hint: usize) -> usize {
     for _ in 0..NEAR {
         if c < n && pts[c].x <= x {
             c += 1;
-        } else if c > 0 && !(pts[c - 1].x <= x) {
+        } else if c > 0 && x < pts[c - 1].x {
             c -= 1;
         } else {
             return c;
@@ -1566,8 +1624,9 @@ fn count_at_or_before(pts: &[DVec2], x: f64, hint: usize) -> usize {
 pub struct Anchor<'a> {
     /// Borrowed when the line is already finite and strictly increasing in X.
     pts: Points<'a>,
-    /// Identifier of its first segment (see [`fresh_ids`]).
-    id: u64,
+    /// Identifier of its first segment, given by the first engine that sees the anchor
+    /// ([`Horizon::take_ids`]); [`NO_ID`] until then.
+    id: std::cell::Cell<u64>,
     /// Where the last search in `pts` ended ([`count_at_or_before`]): a hint, never
     /// part of what the anchor is.
     hint: std::cell::Cell<usize>,
@@ -1583,7 +1642,7 @@ impl<'a> Anchor<'a> {
         if let &[a, b] = line {
             if a.is_finite() && b.is_finite() && a.x != b.x {
                 return Some(Anchor {
-                    id: fresh_ids(2),
+                    id: std::cell::Cell::new(NO_ID),
                     pts: if a.x < b.x {
                         Points::Borrowed(line)
                     } else {
@@ -1598,7 +1657,7 @@ impl<'a> Anchor<'a> {
             && line[0].is_finite()
         {
             return Some(Anchor {
-                id: fresh_ids(line.len()),
+                id: std::cell::Cell::new(NO_ID),
                 pts: Points::Borrowed(line),
                 hint: Default::default(),
             });
@@ -1610,7 +1669,7 @@ impl<'a> Anchor<'a> {
             && line[0].is_finite()
         {
             return Some(Anchor {
-                id: fresh_ids(line.len()),
+                id: std::cell::Cell::new(NO_ID),
                 pts: Points::Owned(line.iter().rev().copied().collect()),
                 hint: Default::default(),
             });
@@ -1644,7 +1703,7 @@ impl<'a> Anchor<'a> {
             pts.reverse();
         }
         pts.windows(2).all(|w| w[1].x > w[0].x).then(|| Anchor {
-            id: fresh_ids(pts.len()),
+            id: std::cell::Cell::new(NO_ID),
             pts: Points::Owned(pts),
             hint: Default::default(),
         })
@@ -1654,7 +1713,7 @@ impl<'a> Anchor<'a> {
 impl PartialEq for Anchor<'_> {
     /// The same points and identifiers; the search hint is not compared.
     fn eq(&self, o: &Self) -> bool {
-        self.pts == o.pts && self.id == o.id
+        self.pts == o.pts && self.id.get() == o.id.get()
     }
 }
 

@@ -1479,8 +1479,11 @@ impl<'a> AnchorCache<'a> {
             let a = a as usize;
             let s = self.slot[a];
             if self.last_use[a] as usize == i && s != Self::GONE {
-                self.slots[s as usize] = None;
-                self.free.push(s);
+                // Never made if no item that names it reached this engine.
+                if s != Self::NONE {
+                    self.slots[s as usize] = None;
+                    self.free.push(s);
+                }
                 self.slot[a] = Self::GONE;
             }
         }
@@ -1498,47 +1501,539 @@ pub type Seen = (Vec<Path>, Vec<[f64; 2]>, Stats);
 /// [`fix_fold_ends`]; a hidden stretch is shallow up to `shallow` mm deep (see
 /// [`shallow_depth`]).
 pub fn remove_hidden_with(items: &Items, tolerance: f64, shallow: f64, want_hidden: bool) -> Seen {
+    let mut out = Collector::new(items);
+    let mut stats = Stats::default();
+    let settings = (tolerance, shallow, want_hidden, false);
+    stats.peak_breakpoints = pieces_of(
+        items,
+        settings,
+        cut_of(items),
+        |_, item, line_reach, pieces| {
+            out.begin(item, line_reach[0]);
+            for (kind, piece, reach) in pieces.iter() {
+                out.add(item, kind, piece, reach);
+            }
+            out.end(item, line_reach[1]);
+        },
+    );
+    stats.segments_in = items.iter().map(|i| i.points.len().saturating_sub(1)).sum();
+    let (paths, reach) = out.finish(tolerance);
+    (stats.segments_drawn, stats.drawn_length) = drawn(&paths);
+    (paths, reach, stats)
+}
+
+/// The visible pieces of every item (drawn or not), in item order, each with its kind,
+/// as [`remove_hidden`] finds them with the page cut at `cut` (`None`: not cut) and the
+/// default shallow depth: for tests that hold the two engines of a cut page to a model.
+#[doc(hidden)]
+pub fn pieces_with_cut(
+    items: &Items,
+    tolerance: f64,
+    cut: Option<f64>,
+) -> Vec<Vec<(Vec<DVec2>, Kind)>> {
+    let shallow = crate::horizon::SHALLOW_TOLERANCES * tolerance;
+    let mut all = vec![Vec::new(); items.len()];
+    pieces_of(
+        items,
+        (tolerance, shallow, false, true),
+        cut,
+        |i, _, _, pieces| {
+            all[i] = pieces.iter().map(|(k, p, _)| (p.to_vec(), k)).collect();
+        },
+    );
+    all
+}
+
+/// The pieces of one item for [`pieces_of`]'s caller: visible, then hidden, each as
+/// (kind, points, reach).
+struct ItemPieces<'a> {
+    /// Where they are: a buffer and a range of its pieces, per kind of buffer.
+    from: [(&'a PieceBuf, (usize, usize)); 2],
+}
+
+impl<'a> ItemPieces<'a> {
+    fn iter(&self) -> impl Iterator<Item = (Kind, &'a [DVec2], [f64; 2])> + '_ {
+        self.from.iter().flat_map(|&(buf, (a, b))| {
+            (a..b).map(move |n| {
+                let end = buf.starts.get(n + 1).copied().unwrap_or(buf.points.len());
+                (buf.kinds[n], &buf.points[buf.starts[n]..end], buf.reach[n])
+            })
+        })
+    }
+}
+
+/// Runs the horizon engine over `items`, calling `f(i, item, line_reach, pieces)` for every
+/// drawn item (every item if `settings.3`) in item order, with its pieces and its
+/// [`PieceBuf::line_reach`]; `settings`: tolerance, shallow depth, whether hidden pieces
+/// are wanted. With a `cut`, each side of it has an engine on a thread of its own, and the
+/// pieces of an item's parts are joined again ([`stitch`]). Returns the most band records
+/// the engines held at once (their sum).
+fn pieces_of(
+    items: &Items,
+    (tolerance, shallow, want_hidden, all): (f64, f64, bool, bool),
+    cut: Option<f64>,
+    mut f: impl FnMut(usize, &Item, [f64; 2], ItemPieces),
+) -> usize {
     assert!(
         items.len() < AnchorCache::GONE as usize,
         "at most {} items",
         AnchorCache::GONE
     );
-    let mut engine = Horizon::new(tolerance);
-    engine.set_shallow(shallow);
-    let mut anchors = AnchorCache::new(items);
-    let mut out = Collector::new(items);
-    let mut stats = Stats::default();
-    let mut buf = PieceBuf::default();
-    let mut hidden_buf = PieceBuf::default();
-    for (i, item) in items.iter().enumerate() {
-        stats.segments_in += item.points.len().saturating_sub(1);
-        anchors.make(items, &item);
-        buf.clear();
-        hidden_buf.clear();
-        let want = want_hidden && item.draw;
-        engine.process_with(
-            item.points,
-            anchors.of(&item),
-            &mut buf,
-            want.then_some(&mut hidden_buf),
+    let side = |right: Option<bool>| {
+        let mut h = Horizon::new(tolerance);
+        h.set_shallow(shallow);
+        if let Some(c) = cut {
+            h.set_cut(c);
+        }
+        Side::new(items, h, cut.zip(right), (want_hidden, all))
+    };
+    let (mut vis, mut hid) = (PieceBuf::default(), PieceBuf::default());
+    let mut emit = |sides: &[&Batch]| {
+        // Each side's parts come in item order and, within an item, along the item.
+        let mut at = vec![0usize; sides.len()];
+        let mut parts: Vec<(&Batch, &Part)> = Vec::new();
+        loop {
+            let next = (0..sides.len())
+                .filter(|&s| at[s] < sides[s].parts.len())
+                .min_by_key(|&s| sides[s].parts[at[s]].item);
+            let Some(first) = next else { break };
+            let i = sides[first].parts[at[first]].item;
+            let item = items.get(i as usize);
+            // The parts of item `i` from every side, in order along it.
+            parts.clear();
+            for (s, side) in sides.iter().enumerate() {
+                while at[s] < side.parts.len() && side.parts[at[s]].item == i {
+                    parts.push((side, &side.parts[at[s]]));
+                    at[s] += 1;
+                }
+            }
+            parts.sort_by_key(|(_, p)| p.ord);
+            // One part with nothing left undecided by a cut, the usual case, goes on as
+            // the engine gave it.
+            if let [(batch, part)] = parts[..] {
+                let decided = |from: &PieceBuf, (a, b): (usize, usize)| {
+                    from.significant[a..b].iter().all(|&s| s)
+                };
+                if decided(&batch.vis, part.vis) && decided(&batch.hid, part.hid) {
+                    let from = [(&batch.vis, part.vis), (&batch.hid, part.hid)];
+                    f(i as usize, &item, part.line_reach, ItemPieces { from });
+                    continue;
+                }
+            }
+            let line_reach = stitch(&parts, &mut vis, &mut hid);
+            let from = [(&vis, (0, vis.starts.len())), (&hid, (0, hid.starts.len()))];
+            f(i as usize, &item, line_reach, ItemPieces { from });
+        }
+    };
+    let chunks = (0..items.len())
+        .step_by(SPLIT_CHUNK)
+        .map(|start| start..(start + SPLIT_CHUNK).min(items.len()));
+    if cut.is_none() {
+        let mut one = side(None);
+        let mut batch = Batch::default();
+        for range in chunks {
+            one.run(items, range, &mut batch);
+            emit(&[&batch]);
+        }
+        return one.engine.peak_breakpoints();
+    }
+    // Each side's engine on a thread of its own, the pieces taken here in item order as
+    // the batches come: a few batches in flight, then a side waits, so the pieces held
+    // stay bounded. Spent batches go back to their side to be filled again.
+    std::thread::scope(|scope| {
+        let run = |right: bool| {
+            let (to_main, from_side) = std::sync::mpsc::sync_channel::<Batch>(2);
+            let (to_side, spare) = std::sync::mpsc::channel::<Batch>();
+            let chunks = chunks.clone();
+            let side = &side;
+            let worker = scope.spawn(move || {
+                let mut engine = side(Some(right));
+                for range in chunks {
+                    let mut batch = spare.try_recv().unwrap_or_default();
+                    engine.run(items, range, &mut batch);
+                    if to_main.send(batch).is_err() {
+                        break;
+                    }
+                }
+                engine.engine.peak_breakpoints()
+            });
+            (from_side, to_side, worker)
+        };
+        let (left, right) = (run(false), run(true));
+        for (l, r) in left.0.iter().zip(right.0.iter()) {
+            emit(&[&l, &r]);
+            let _ = left.1.send(l);
+            let _ = right.1.send(r);
+        }
+        [left.2, right.2]
+            .into_iter()
+            .map(|w| w.join().expect("a side's engine panicked"))
+            .sum()
+    })
+}
+
+/// Items whose pieces are found per batch, on both sides of the cut at once, before they
+/// are collected: a bound on the pieces held waiting.
+const SPLIT_CHUNK: usize = 1 << 14;
+
+/// Item points from which the hidden-line stage cuts the page in two ([`cut_of`]): below
+/// that, the second engine would cost more in setting up than it saves.
+pub const SPLIT_POINTS: usize = 1 << 18;
+
+/// Where to cut the page in two for the hidden-line stage, if anywhere: at the page X
+/// that halves the item points (every 64th, the median), for scenes of at least
+/// [`SPLIT_POINTS`] points. The horizon algorithm is local in page X — what hides a point
+/// lies at its X — so each half can have its own engine, each given the items' parts on
+/// its side and the whole anchors, and the pieces are joined again across the cut. The
+/// cut depends on the points alone, so the drawing does not depend on the threads.
+pub fn cut_of(items: &Items) -> Option<f64> {
+    if items.points.len() < SPLIT_POINTS {
+        return None;
+    }
+    let mut xs: Vec<f64> = items
+        .points
+        .iter()
+        .step_by(64)
+        .filter(|p| p.is_finite())
+        .map(|p| p.x)
+        .collect();
+    if xs.len() < 2 {
+        return None;
+    }
+    let mid = xs.len() / 2;
+    let (_, &mut c, _) = xs.select_nth_unstable_by(mid, f64::total_cmp);
+    Some(c)
+}
+
+/// One engine of the hidden-line stage and what it found for the items of a batch.
+struct Side<'a> {
+    engine: Horizon,
+    anchors: AnchorCache<'a>,
+    /// The cut and whether this is the side at and right of it; `None`: the whole page.
+    cut: Option<(f64, bool)>,
+    want_hidden: bool,
+    /// Whether the pieces of items not drawn are kept too.
+    all: bool,
+    /// Buffers reused per part.
+    buf: PieceBuf,
+    hid_buf: PieceBuf,
+    clipped: Vec<DVec2>,
+}
+
+/// What one side found for the drawn items of a batch: the pieces of their parts, one
+/// after the other.
+#[derive(Debug, Default)]
+struct Batch {
+    vis: PieceBuf,
+    hid: PieceBuf,
+    parts: Vec<Part>,
+}
+
+/// What one side found for one part of a drawn item.
+#[derive(Debug, Clone, Copy)]
+struct Part {
+    item: u32,
+    /// Its place along the item among the parts of all sides.
+    ord: u32,
+    /// Its pieces in [`Batch::vis`], [`Batch::hid`]: the ranges of pieces.
+    vis: (usize, usize),
+    hid: (usize, usize),
+    line_reach: [f64; 2],
+    /// Its ends, and whether each is the point a cut put on a segment of the item.
+    ends: [DVec2; 2],
+    added: [bool; 2],
+}
+
+impl<'a> Side<'a> {
+    fn new(
+        items: &Items,
+        engine: Horizon,
+        cut: Option<(f64, bool)>,
+        (want_hidden, all): (bool, bool),
+    ) -> Self {
+        Side {
+            engine,
+            anchors: AnchorCache::new(items),
+            cut,
+            want_hidden,
+            all,
+            buf: PieceBuf::default(),
+            hid_buf: PieceBuf::default(),
+            clipped: Vec::new(),
+        }
+    }
+
+    /// Processes the items `range` (after all before it), keeping the pieces of the drawn.
+    fn run(&mut self, items: &'a Items, range: std::ops::Range<usize>, out: &mut Batch) {
+        out.vis.clear();
+        out.hid.clear();
+        out.parts.clear();
+        let mut clipped = std::mem::take(&mut self.clipped);
+        for i in range {
+            let item = items.get(i);
+            match self.cut {
+                None => {
+                    self.anchors.make(items, &item);
+                    self.part(&item, i, 0, item.points, [false; 2], out);
+                }
+                Some((c, right)) => {
+                    // The anchors are made only for an item with a part on this side.
+                    let mut made = false;
+                    clip(item.points, c, &mut clipped, |ord, on_right, pts, added| {
+                        if on_right == right {
+                            if !made {
+                                self.anchors.make(items, &item);
+                                made = true;
+                            }
+                            self.part(&item, i, ord, pts, added, out);
+                        }
+                    });
+                }
+            }
+            self.anchors.release(i, &item);
+        }
+        self.clipped = clipped;
+    }
+
+    /// Processes part `ord` of item `i`, its points `pts`.
+    fn part(
+        &mut self,
+        item: &Item,
+        i: usize,
+        ord: usize,
+        pts: &[DVec2],
+        added: [bool; 2],
+        out: &mut Batch,
+    ) {
+        self.buf.clear();
+        self.hid_buf.clear();
+        let want = self.want_hidden && item.draw;
+        self.engine.process_with(
+            pts,
+            self.anchors.of(item),
+            &mut self.buf,
+            want.then_some(&mut self.hid_buf),
         );
-        anchors.release(i, &item);
-        if !item.draw {
+        if !item.draw && !self.all {
+            return;
+        }
+        let vis = append(&mut out.vis, &self.buf);
+        let hid = append(&mut out.hid, &self.hid_buf);
+        let end = |p: Option<&DVec2>| p.copied().unwrap_or(DVec2::NAN);
+        out.parts.push(Part {
+            item: i as u32,
+            ord: ord as u32,
+            vis,
+            hid,
+            line_reach: self.buf.line_reach,
+            ends: [end(pts.first()), end(pts.last())],
+            added,
+        });
+    }
+}
+
+/// Appends the pieces of `from` to `to`; returns the range of their indices there.
+fn append(to: &mut PieceBuf, from: &PieceBuf) -> (usize, usize) {
+    let (first, base) = (to.starts.len(), to.points.len());
+    to.points.extend_from_slice(&from.points);
+    to.starts.extend(from.starts.iter().map(|s| s + base));
+    to.kinds.extend_from_slice(&from.kinds);
+    to.significant.extend_from_slice(&from.significant);
+    to.reach.extend_from_slice(&from.reach);
+    (first, to.starts.len())
+}
+
+/// Cuts `points` (NaN points are breaks) at page X `c` into parts wholly on one side:
+/// calls `f(ord, right, part, added)` for each part of two or more points, in order along
+/// the line, `right` for the side at and right of `c`, `added[k]` if end `k` of the part is
+/// the point put on a segment that crosses `c` (the same bits in both parts it ends). A
+/// point at exactly `c` belongs to the right side and ends the left part it closes. A line
+/// with no part of two points is one part as it is, on the side of its first finite
+/// point: the engine is shown it as without a cut.
+fn clip(
+    points: &[DVec2],
+    c: f64,
+    buf: &mut Vec<DVec2>,
+    mut f: impl FnMut(usize, bool, &[DVec2], [bool; 2]),
+) {
+    buf.clear();
+    let mut ord = 0;
+    let mut side = None::<bool>;
+    let mut first_added = false;
+    let mut prev: Option<DVec2> = None;
+    for &q in points {
+        if !q.is_finite() {
+            if !buf.is_empty() {
+                buf.push(q);
+            }
+            prev = None;
             continue;
         }
-        out.begin(&item, buf.line_reach[0]);
-        let visible = buf.pieces().zip(buf.kinds.iter().copied()).zip(&buf.reach);
-        let hidden =
-            (hidden_buf.pieces().zip(hidden_buf.kinds.iter().copied())).zip(&hidden_buf.reach);
-        for ((piece, kind), &r) in visible.chain(hidden) {
-            out.add(&item, kind, piece, r);
+        let right = q.x >= c;
+        match (prev, side) {
+            (Some(p), Some(s)) if s != right => {
+                // The segment from p to q crosses the cut: both parts end at its point
+                // there, p or q itself if one lies on the cut.
+                let at = if p.x == c {
+                    p
+                } else if q.x == c {
+                    q
+                } else {
+                    DVec2::new(c, p.y + (q.y - p.y) * ((c - p.x) / (q.x - p.x)))
+                };
+                let added = at != p && at != q;
+                if at != p {
+                    buf.push(at);
+                }
+                if buf.len() >= 2 {
+                    f(ord, s, buf, [first_added, added]);
+                    ord += 1;
+                }
+                buf.clear();
+                if at != q {
+                    buf.push(at);
+                }
+                first_added = added;
+            }
+            (None, Some(s)) if s != right => {
+                // Across a break: the part on the other side just starts.
+                while buf.last().is_some_and(|p| !p.is_finite()) {
+                    buf.pop();
+                }
+                if buf.len() >= 2 {
+                    f(ord, s, buf, [first_added, false]);
+                    ord += 1;
+                }
+                buf.clear();
+                first_added = false;
+            }
+            _ => {}
         }
-        out.end(&item, buf.line_reach[1]);
+        side = Some(right);
+        buf.push(q);
+        prev = Some(q);
     }
-    let (paths, reach) = out.finish(tolerance);
-    stats.peak_breakpoints = engine.peak_breakpoints();
-    (stats.segments_drawn, stats.drawn_length) = drawn(&paths);
-    (paths, reach, stats)
+    if let Some(s) = side {
+        while buf.last().is_some_and(|p| !p.is_finite()) {
+            buf.pop();
+        }
+        if buf.len() >= 2 {
+            f(ord, s, buf, [first_added, false]);
+            ord += 1;
+        }
+    }
+    if ord == 0 {
+        let first = points.iter().find(|p| p.is_finite());
+        f(0, first.is_none_or(|p| p.x >= c), points, [false; 2]);
+    }
+}
+
+/// Joins the pieces of the parts of one item, in order along it, into `vis` and `hid`:
+/// a piece that ends at a cut and the one that starts there in the next part are one
+/// (the point the cut added dropped again), kept if seen beyond the tolerance somewhere;
+/// reaches that run into a cut are carried on with the next part's. Returns the item's
+/// [`PieceBuf::line_reach`].
+fn stitch(parts: &[(&Batch, &Part)], vis: &mut PieceBuf, hid: &mut PieceBuf) -> [f64; 2] {
+    let meets = |k: usize| parts[k].1.ends[1] == parts[k + 1].1.ends[0];
+    // How far the line goes on unseen and shallow from the first point of part `k`, on
+    // through the parts after it while it reaches each one's end; and back from the last
+    // point of part `k`, through the parts before it.
+    let lead_from = |mut k: usize| {
+        let mut r = parts[k].1.line_reach[0];
+        while k + 1 < parts.len() && r == parts[k].1.ends[1].x && meets(k) {
+            k += 1;
+            r = parts[k].1.line_reach[0];
+        }
+        r
+    };
+    let trail_to = |mut k: usize| {
+        let mut r = parts[k].1.line_reach[1];
+        while k > 0 && r == parts[k].1.ends[0].x && meets(k - 1) {
+            k -= 1;
+            r = parts[k].1.line_reach[1];
+        }
+        r
+    };
+    for (out, hidden) in [(&mut *vis, false), (&mut *hid, true)] {
+        out.clear();
+        // Whether the last piece in `out` is the part before's last.
+        let mut last_is_prev = false;
+        for (k, &(batch, part)) in parts.iter().enumerate() {
+            let from = if hidden { &batch.hid } else { &batch.vis };
+            let (a, b) = if hidden { part.hid } else { part.vis };
+            let joined = k > 0 && meets(k - 1);
+            // A reach that runs into the cut goes on as far as the line beyond does.
+            if joined && last_is_prev {
+                let r = out.reach.last_mut().expect("a piece before");
+                if r[1] == parts[k - 1].1.ends[1].x {
+                    r[1] = lead_from(k);
+                }
+            }
+            for n in a..b {
+                let piece = &from.points
+                    [from.starts[n]..from.starts.get(n + 1).copied().unwrap_or(from.points.len())];
+                let mut reach = from.reach[n];
+                if joined && n == a {
+                    if reach[0] == part.ends[0].x {
+                        reach[0] = trail_to(k - 1);
+                    }
+                    // The part before's last piece, if it ends where this one starts.
+                    let m = out.starts.len();
+                    if last_is_prev
+                        && out
+                            .points
+                            .last()
+                            .is_some_and(|l| l.distance(piece[0]) <= JOIN_MM)
+                        && out.kinds[m - 1] == from.kinds[n]
+                    {
+                        // The point the cut added lies on a straight segment: dropped.
+                        // (A piece may start or end a hair from it, where the line
+                        // crosses the cut next to a vertex.)
+                        let added = parts[k - 1].1.added[1];
+                        let skip = if added {
+                            let at = out.points.pop();
+                            usize::from(at == Some(piece[0]))
+                        } else {
+                            1
+                        };
+                        out.points.extend_from_slice(&piece[skip..]);
+                        out.significant[m - 1] |= from.significant[n];
+                        out.reach[m - 1][1] = reach[1];
+                        continue;
+                    }
+                }
+                out.starts.push(out.points.len());
+                out.points.extend_from_slice(piece);
+                out.kinds.push(from.kinds[n]);
+                out.significant.push(from.significant[n]);
+                out.reach.push(reach);
+            }
+            last_is_prev = b > a;
+        }
+        drop_insignificant(out);
+    }
+    if parts.is_empty() {
+        return [f64::NAN; 2];
+    }
+    [lead_from(0), trail_to(parts.len() - 1)]
+}
+
+/// Removes the pieces of `buf` not marked significant.
+fn drop_insignificant(buf: &mut PieceBuf) {
+    if buf.significant.iter().all(|&s| s) {
+        return;
+    }
+    let old = std::mem::take(buf);
+    for (n, piece) in old.pieces().enumerate() {
+        if old.significant[n] {
+            buf.starts.push(buf.points.len());
+            buf.points.extend_from_slice(piece);
+            buf.kinds.push(old.kinds[n]);
+            buf.significant.push(true);
+            buf.reach.push(old.reach[n]);
+        }
+    }
+    buf.line_reach = old.line_reach;
 }
 
 /// Collects the pieces the engine gives for the items, in item order, into paths: runs of
@@ -1797,6 +2292,92 @@ pub fn plot_with_stats(scene: &Scene) -> Result<(Drawing, Stats)> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(crate::proptest_config(512))]
+        /// The parts a cut makes: each wholly on its side, numbered in order; joined at
+        /// the points they share they give back the line's finite points in order, with
+        /// only points on the cut added, each marked, and on a segment of the line.
+        #[test]
+        fn a_cut_makes_parts_that_give_the_line_back(
+            xs in prop::collection::vec(prop_oneof![4 => -4i32..4, 1 => Just(i32::MIN)], 0..12),
+            c in prop_oneof![Just(0.0), Just(0.5), -3.0..3.0f64],
+        ) {
+            // Integer X (so points on the cut are common), i32::MIN a break.
+            let points: Vec<DVec2> = xs
+                .iter()
+                .enumerate()
+                .map(|(k, &x)| if x == i32::MIN {
+                    DVec2::NAN
+                } else {
+                    DVec2::new(f64::from(x), k as f64)
+                })
+                .collect();
+            let mut parts: Vec<(usize, bool, Vec<DVec2>, [bool; 2])> = Vec::new();
+            let mut buf = Vec::new();
+            clip(&points, c, &mut buf, |ord, right, pts, added| {
+                parts.push((ord, right, pts.to_vec(), added));
+            });
+            let finite: Vec<DVec2> = points.iter().copied().filter(|p| p.is_finite()).collect();
+            // The points on a segment of the line: a lone point between breaks draws
+            // nothing and need be in no part.
+            let on_segment: Vec<DVec2> = (0..points.len())
+                .filter(|&k| points[k].is_finite())
+                .filter(|&k| {
+                    (k > 0 && points[k - 1].is_finite())
+                        || points.get(k + 1).is_some_and(|p| p.is_finite())
+                })
+                .map(|k| points[k])
+                .collect();
+            let mut joined: Vec<DVec2> = Vec::new();
+            for (n, (ord, right, pts, added)) in parts.iter().enumerate() {
+                prop_assert_eq!(*ord, n);
+                let whole = parts.len() == 1 && pts.len() == points.len();
+                for p in pts.iter().filter(|p| p.is_finite()) {
+                    prop_assert!(whole || (p.x >= c) == *right || p.x == c, "{:?} in {:?}", p, parts);
+                }
+                if pts.is_empty() {
+                    continue;
+                }
+                let ends = [pts[0], pts[pts.len() - 1]];
+                for k in 0..2 {
+                    if added[k] {
+                        prop_assert_eq!(ends[k].x, c);
+                        prop_assert!(!finite.contains(&ends[k]));
+                    }
+                }
+                // Its points on a segment (a lone point after a break may come along).
+                let seg: Vec<DVec2> = (0..pts.len())
+                    .filter(|&k| pts[k].is_finite())
+                    .filter(|&k| {
+                        (k > 0 && pts[k - 1].is_finite())
+                            || pts.get(k + 1).is_some_and(|p| p.is_finite())
+                    })
+                    .map(|k| pts[k])
+                    .collect();
+                for (k, p) in seg.iter().enumerate() {
+                    let shared = k == 0 && joined.last() == Some(p);
+                    if !(shared || k == 0 && added[0] || p == &ends[1] && added[1]) {
+                        joined.push(*p);
+                    }
+                }
+            }
+            if !(parts.len() == 1 && parts[0].2.len() == points.len()) {
+                prop_assert_eq!(&joined, &on_segment);
+            }
+            // An added point lies on the segment it cuts: between the Ys of its ends.
+            for (_, _, pts, added) in &parts {
+                if added[1] {
+                    let at = pts[pts.len() - 1];
+                    let k = finite.iter().position(|p| *p == pts[pts.len() - 2]).unwrap();
+                    let (p, q) = (finite[k], finite[k + 1]);
+                    prop_assert!((p.x - c) * (q.x - c) < 0.0);
+                    prop_assert!(at.y >= p.y.min(q.y) && at.y <= p.y.max(q.y));
+                }
+            }
+        }
+    }
 
     fn scene(expr: &str) -> Scene {
         Scene::new(Expression::parse(expr).unwrap())

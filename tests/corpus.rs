@@ -1561,7 +1561,12 @@ fn compare_case(c: &Case) -> Result<Compared, String> {
             anchors: i.anchors.iter().map(|&a| a as usize).collect(),
         })
         .collect();
-    let pieces = common::run_engine(&lines, scene.tolerance);
+    // The pieces as `remove_hidden` finds them: with the page cut in two for a large
+    // scene, an engine each side.
+    let pieces = match horizon::scene::cut_of(items) {
+        None => common::run_engine(&lines, scene.tolerance),
+        cut => horizon::scene::pieces_with_cut(items, scene.tolerance, cut),
+    };
     common::check_pieces_every(&lines, &pieces, scene.tolerance, REFERENCE_SAMPLES, stride)
         .map_err(|e| format!("against the reference: {}", e.lines().next().unwrap_or("")))?;
     let shallow = horizon::scene::shallow_depth(&scene, &prepared);

@@ -6,12 +6,12 @@
 
 mod common;
 
-use common::{check_lines, code, length, line, run_engine, Line, Totals};
+use common::{check_lines, check_pieces, code, length, line, run_engine, Line, Pieces, Totals};
 use glam::DVec2;
 use horizon::expr::Expression;
 use horizon::grid::Refine;
 use horizon::horizon::{Anchor, Horizon};
-use horizon::scene::{prepare, Occlusion, Scene};
+use horizon::scene::{pieces_with_cut, prepare, Occlusion, Scene};
 use horizon::view::View;
 use horizon::Lines;
 use proptest::prelude::*;
@@ -491,6 +491,93 @@ proptest! {
     #[test]
     fn random_surfaces_match_the_reference(case in scene_case()) {
         let r = check_scene(&case, 16);
+        prop_assert!(r.is_ok(), "{}", r.unwrap_err());
+    }
+}
+
+/// [`check_scene`] with the page cut in two at the page X `at` (a fraction of the items'
+/// X range, clamped to it), each side with its own engine as for a large scene: the pieces
+/// joined again across the cut are held to the same model, and they draw what the uncut
+/// engine draws to within rounding, a few tolerances at each place a line crosses the cut.
+fn check_cut_scene(case: &SceneCase, at: f64, n: usize) -> Result<(), String> {
+    let mut scene = Scene::new(Expression::parse(&case.expr).map_err(|e| e.to_string())?);
+    scene.grid = case.grid;
+    scene.lines = case.lines;
+    scene.occlusion = case.occlusion;
+    scene.refine = case.refine;
+    scene.view = View::new(case.az, case.el).map_err(|e| e.to_string())?;
+    let prepared = prepare(&scene).map_err(|e| e.to_string())?;
+    let items = &prepared.items;
+    let lines: Vec<Line> = items
+        .iter()
+        .map(|it| Line {
+            points: it.points.to_vec(),
+            anchors: it.anchors.iter().map(|&a| a as usize).collect(),
+        })
+        .collect();
+    let xs = || {
+        lines
+            .iter()
+            .flat_map(|l| &l.points)
+            .filter(|p| p.is_finite())
+            .map(|p| p.x)
+    };
+    let (lo, hi) = (
+        xs().fold(f64::INFINITY, f64::min),
+        xs().fold(f64::NEG_INFINITY, f64::max),
+    );
+    if lo >= hi {
+        return Ok(());
+    }
+    let cut = lo + (hi - lo) * at;
+    let split = pieces_with_cut(items, scene.tolerance, Some(cut));
+    let whole = pieces_with_cut(items, scene.tolerance, None);
+    let context = |e: String| {
+        let mut s = format!("{e}\nscene: {case}, cut at {cut} (of {lo}..{hi})");
+        if lines.len() <= 40 {
+            let _ = write!(s, "\n{}", code(&lines));
+        }
+        s
+    };
+    check_pieces(&lines, &split, scene.tolerance, n).map_err(context)?;
+    // Crossings of the cut: where the two can differ (a piece within the tolerance on one
+    // side that the other side's continuation makes seen, rounding at the added point).
+    let crossings: usize = lines
+        .iter()
+        .map(|l| {
+            l.points
+                .windows(2)
+                .filter(|w| w[0].is_finite() && w[1].is_finite())
+                .filter(|w| (w[0].x < cut) != (w[1].x < cut))
+                .count()
+        })
+        .sum();
+    let drawn = |p: &[Pieces]| -> f64 { p.iter().flatten().map(|(q, _)| length(q)).sum() };
+    let (a, b) = (drawn(&split), drawn(&whole));
+    let slack = 1e-9 * b.max(1.0) + 4.0 * scene.tolerance * crossings as f64;
+    if (a - b).abs() > slack {
+        return Err(context(format!(
+            "cut drawing {a} mm, uncut {b} mm: more apart than {slack} mm"
+        )));
+    }
+    Ok(())
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig {
+        cases: cases(100),
+        failure_persistence: None,
+        rng_seed: seed(),
+        ..ProptestConfig::default()
+    })]
+
+    /// Two engines, one each side of a cut of the page, against the model.
+    #[test]
+    fn random_surfaces_cut_in_two_match_the_reference(
+        case in scene_case(),
+        at in prop_oneof![Just(0.5), 0.0..=1.0f64],
+    ) {
+        let r = check_cut_scene(&case, at, 16);
         prop_assert!(r.is_ok(), "{}", r.unwrap_err());
     }
 }
