@@ -1409,13 +1409,15 @@ pub fn remove_hidden(items: &Items, tolerance: f64) -> (Vec<Path>, Stats) {
 
 /// The anchors of the items, each made when an item first names it and dropped after the
 /// last item that names it: only those of about one strip are alive at a time. Making
-/// them in that order matters — an anchor takes its segment identifiers when it is made,
-/// and the engine prefers the older of two equal bounds.
+/// them in that order matters — an anchor takes its segment identifiers when the engine
+/// first sees it, right after it is made, and the engine prefers the older of two equal
+/// bounds.
 struct AnchorCache<'a> {
     /// Per item: its slot in `slots`, or [`AnchorCache::NONE`] / [`AnchorCache::GONE`].
     slot: Vec<u32>,
-    /// Per item: the last item that names it as an anchor.
-    last_use: Vec<u32>,
+    /// Per item: the last item that names it as an anchor ([`AnchorCache::last_uses`]),
+    /// shared by the engines of a cut page.
+    last_use: &'a [u32],
     /// The anchors alive (`None`: the line joins no strip, see [`Anchor::new`]).
     slots: Vec<Option<Anchor<'a>>>,
     free: Vec<u32>,
@@ -1427,7 +1429,8 @@ impl<'a> AnchorCache<'a> {
     /// Made and dropped after its last use.
     const GONE: u32 = u32::MAX - 1;
 
-    fn new(items: &Items) -> AnchorCache<'a> {
+    /// Per item, the last item that names it as an anchor.
+    fn last_uses(items: &Items) -> Vec<u32> {
         let mut last_use = vec![0u32; items.len()];
         for (i, m) in items.meta.iter().enumerate() {
             for &a in m.anchors.iter().take_while(|&&a| a != NO_ANCHOR) {
@@ -1435,6 +1438,10 @@ impl<'a> AnchorCache<'a> {
                 *u = (*u).max(i as u32);
             }
         }
+        last_use
+    }
+
+    fn new(items: &Items, last_use: &'a [u32]) -> AnchorCache<'a> {
         AnchorCache {
             slot: vec![Self::NONE; items.len()],
             last_use,
@@ -1579,13 +1586,14 @@ fn pieces_of(
         "at most {} items",
         AnchorCache::GONE
     );
+    let last_use = AnchorCache::last_uses(items);
     let side = |right: Option<bool>| {
         let mut h = Horizon::new(tolerance);
         h.set_shallow(shallow);
         if let Some(c) = cut {
             h.set_cut(c);
         }
-        Side::new(items, h, cut.zip(right), (want_hidden, all))
+        Side::new(items, &last_use, h, cut.zip(right), (want_hidden, all))
     };
     let (mut vis, mut hid) = (PieceBuf::default(), PieceBuf::default());
     let mut emit = |sides: &[&Batch]| {
@@ -1674,7 +1682,7 @@ fn pieces_of(
 
 /// Items whose pieces are found per batch, on both sides of the cut at once, before they
 /// are collected: a bound on the pieces held waiting.
-const SPLIT_CHUNK: usize = 1 << 14;
+const SPLIT_CHUNK: usize = 1 << 12;
 
 /// Item points from which the hidden-line stage cuts the page in two ([`cut_of`]): below
 /// that, the second engine would cost more in setting up than it saves.
@@ -1747,13 +1755,14 @@ struct Part {
 impl<'a> Side<'a> {
     fn new(
         items: &Items,
+        last_use: &'a [u32],
         engine: Horizon,
         cut: Option<(f64, bool)>,
         (want_hidden, all): (bool, bool),
     ) -> Self {
         Side {
             engine,
-            anchors: AnchorCache::new(items),
+            anchors: AnchorCache::new(items, last_use),
             cut,
             want_hidden,
             all,
