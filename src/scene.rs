@@ -1645,6 +1645,18 @@ fn pieces_of(
         }
         return one.engine.peak_breakpoints();
     }
+    if rayon::current_num_threads() < 2 {
+        // One thread asked for (`RAYON_NUM_THREADS=1`, a batch of plots run side by side,
+        // say): the two sides take turns on it. The same cut, so the same drawing.
+        let (mut left, mut right) = (side(Some(false)), side(Some(true)));
+        let (mut l, mut r) = (Batch::default(), Batch::default());
+        for range in chunks {
+            left.run(items, range.clone(), &mut l);
+            right.run(items, range, &mut r);
+            emit(&[&l, &r]);
+        }
+        return left.engine.peak_breakpoints() + right.engine.peak_breakpoints();
+    }
     // Each side's engine on a thread of its own, the pieces taken here in item order as
     // the batches come: a few batches in flight, then a side waits, so the pieces held
     // stay bounded. Spent batches go back to their side to be filled again.

@@ -559,6 +559,33 @@ fn same_input_same_bytes() {
     }
 }
 
+/// A plot large enough that the hidden-line stage cuts the page in two
+/// (`scene::SPLIT_POINTS`): the same bytes with one thread, where the two engines take
+/// turns, as with several, where each has a thread, and with the hidden lines too.
+#[test]
+fn a_cut_page_draws_the_same_whatever_the_threads() {
+    let grid = "400x360";
+    let (n, m) = (400, 360);
+    assert!(n * m + n * (m - 1) + m * (n - 1) >= horizon::scene::SPLIT_POINTS);
+    for extra in [&[][..], &["--hidden", "dashed"][..]] {
+        let mut args = vec!["sin(2*x)*cos(z)", "--grid", grid, "--view", "40,35"];
+        args.extend_from_slice(extra);
+        let with = |threads: &str| {
+            let out = Command::new(env!("CARGO_BIN_EXE_horizon"))
+                .args(&args)
+                .env("RAYON_NUM_THREADS", threads)
+                .output()
+                .unwrap();
+            assert_eq!(out.status.code(), Some(0), "{}", stderr_of(&out));
+            out.stdout
+        };
+        let one = with("1");
+        assert!(one.len() > 100_000, "a large drawing: {} bytes", one.len());
+        assert!(one == with("2"), "{extra:?}: one thread and two differ");
+        assert!(one == with("4"), "{extra:?}: one thread and four differ");
+    }
+}
+
 #[test]
 fn same_bytes_to_file_and_stdout() {
     let dir = TempDir::new("file-vs-stdout");
