@@ -1798,6 +1798,26 @@ impl<'a> Side<'a> {
                     self.part(&item, i, 0, item.points, [false; 2], out);
                 }
                 Some((c, right)) => {
+                    // Most items lie wholly on one side: told without copying them.
+                    if item.points.len() >= 2 {
+                        let mut side = None;
+                        for p in item.points {
+                            let s = p.is_finite().then_some(p.x >= c);
+                            if s.is_none() || side.is_some_and(|t| Some(t) != s) {
+                                side = None;
+                                break;
+                            }
+                            side = s;
+                        }
+                        if let Some(s) = side {
+                            if s == right {
+                                self.anchors.make(items, &item);
+                                self.part(&item, i, 0, item.points, [false; 2], out);
+                            }
+                            self.anchors.release(i, &item);
+                            continue;
+                        }
+                    }
                     // The anchors are made only for an item with a part on this side.
                     let mut made = false;
                     clip(item.points, c, &mut clipped, |ord, on_right, pts, added| {
