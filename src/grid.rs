@@ -512,7 +512,7 @@ impl<'a, F: FnMut(f64) -> f64, P: Fn(f64, f64) -> DVec2> Tracer<'a, F, P> {
     /// straight to well within the tolerance (no evaluation needed).
     #[inline]
     fn predicted_straight(&self, kept: bool, bend: f64) -> bool {
-        kept && matches!(self.refine, Refine::Adaptive(tol) if bend < PREDICTED_FRACTION * tol)
+        predicted_straight(self.refine, kept, bend)
     }
 
     /// Ends a [`Tracer::predicted_straight`] interval at `pb`, its far end's page point.
@@ -720,6 +720,15 @@ impl<'a, F: FnMut(f64) -> f64, P: Fn(f64, f64) -> DVec2> Tracer<'a, F, P> {
 /// An interval whose predicted sag is below this fraction of the tolerance is taken
 /// without evaluating f inside it.
 pub const PREDICTED_FRACTION: f64 = 0.25;
+
+/// Whether an interval of predicted sag `bend` (page mm), `kept` at both ends, is straight
+/// enough as it is under `refine`: sampled adaptively, and the samples around it say the
+/// curve is straight to well within the tolerance. What [`Tracer::segment_at`] decides
+/// first; a caller that traces a single such interval can take it as the chord itself.
+#[inline]
+pub fn predicted_straight(refine: Refine, kept: bool, bend: f64) -> bool {
+    kept && matches!(refine, Refine::Adaptive(tol) if bend < PREDICTED_FRACTION * tol)
+}
 
 /// The chord sag, page mm, that the samples around interval (i, i + 1) of a line predict
 /// for it: an eighth of the larger second difference of their page points at the

@@ -1142,6 +1142,25 @@ impl Lines3<'_> {
             (along[t].0, y, page[base + t * stride])
         };
         let mut from = point(t0);
+        // A strip piece of one interval that the samples predict straight, a million of
+        // them at 1000²: its chord, as the tracer would make it, without the tracer.
+        if count == 1 && adaptive {
+            let to = point(t1);
+            let bend = bend(t0.min(t1));
+            let kept = self.clip.keeps(from.1) && self.clip.keeps(to.1);
+            if grid::predicted_straight(self.scene.refine, kept, bend) {
+                drop(tracer);
+                out.push(from.2);
+                if to.2 != from.2 {
+                    out.push(to.2);
+                }
+                return Traced {
+                    evals: 0,
+                    dev: 0.0f64.max(bend),
+                    beyond: beyond.get(),
+                };
+            }
+        }
         tracer.start_at(from.1, from.2);
         for i in 0..count {
             let (a, b) = if t0 <= t1 {
