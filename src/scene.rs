@@ -8,6 +8,11 @@
 //! per item): a wireframe has one item per strip piece, a million at 1000², and one heap
 //! block or two each would cost more than tracing them.
 //!
+//! A large scene ([`SPLIT_POINTS`]) is cut in two at a page X ([`cut_of`]) for the
+//! hidden-line stage: what hides a point lies at its page X, so each side has an engine of
+//! its own, given the items' parts on its side, and the pieces of each item are joined
+//! again across the cut ([`pieces_with_cut`] shows them for tests).
+//!
 //! # Order of a wireframe (`Lines::Both`)
 //! Following the lecture (slides 13–14), the *primary* family is the one closer to
 //! perpendicular to the view. Its lines are processed front to back; after each primary
@@ -1094,23 +1099,6 @@ impl Lines3<'_> {
                 beyond.set(Some((lo.min(y), hi.max(y))));
             }
         };
-        let mut tracer = grid::Tracer::new(
-            |t: f64| match f {
-                Family::X => expr.eval(t, c),
-                Family::Z => expr.eval(c, t),
-            },
-            |t: f64, y: f64| {
-                note(y);
-                match f {
-                    Family::X => proj.to_page(t, y, c),
-                    Family::Z => proj.to_page(c, y, t),
-                }
-            },
-            self.clip,
-            self.scene.refine,
-            budget,
-            &mut *out,
-        );
         let n = along.len();
         // Point t of the line is entry `base + t·stride` of the lattice's values, page
         // points and second differences.
@@ -1149,7 +1137,6 @@ impl Lines3<'_> {
             let bend = bend(t0.min(t1));
             let kept = self.clip.keeps(from.1) && self.clip.keeps(to.1);
             if grid::predicted_straight(self.scene.refine, kept, bend) {
-                drop(tracer);
                 out.push(from.2);
                 if to.2 != from.2 {
                     out.push(to.2);
@@ -1161,6 +1148,23 @@ impl Lines3<'_> {
                 };
             }
         }
+        let mut tracer = grid::Tracer::new(
+            |t: f64| match f {
+                Family::X => expr.eval(t, c),
+                Family::Z => expr.eval(c, t),
+            },
+            |t: f64, y: f64| {
+                note(y);
+                match f {
+                    Family::X => proj.to_page(t, y, c),
+                    Family::Z => proj.to_page(c, y, t),
+                }
+            },
+            self.clip,
+            self.scene.refine,
+            budget,
+            &mut *out,
+        );
         tracer.start_at(from.1, from.2);
         for i in 0..count {
             let (a, b) = if t0 <= t1 {
