@@ -2358,6 +2358,18 @@ mod tests {
     use super::*;
     use proptest::prelude::*;
 
+    /// The finite points of `points` that have a finite neighbour: those on a segment.
+    fn on_a_segment(points: &[DVec2]) -> Vec<DVec2> {
+        (0..points.len())
+            .filter(|&k| points[k].is_finite())
+            .filter(|&k| {
+                (k > 0 && points[k - 1].is_finite())
+                    || points.get(k + 1).is_some_and(|p| p.is_finite())
+            })
+            .map(|k| points[k])
+            .collect()
+    }
+
     proptest! {
         #![proptest_config(crate::proptest_config(512))]
         /// The parts a cut makes: each wholly on its side, numbered in order; joined at
@@ -2386,14 +2398,7 @@ mod tests {
             let finite: Vec<DVec2> = points.iter().copied().filter(|p| p.is_finite()).collect();
             // The points on a segment of the line: a lone point between breaks draws
             // nothing and need be in no part.
-            let on_segment: Vec<DVec2> = (0..points.len())
-                .filter(|&k| points[k].is_finite())
-                .filter(|&k| {
-                    (k > 0 && points[k - 1].is_finite())
-                        || points.get(k + 1).is_some_and(|p| p.is_finite())
-                })
-                .map(|k| points[k])
-                .collect();
+            let on_segment = on_a_segment(&points);
             let mut joined: Vec<DVec2> = Vec::new();
             for (n, (ord, right, pts, added)) in parts.iter().enumerate() {
                 prop_assert_eq!(*ord, n);
@@ -2412,14 +2417,7 @@ mod tests {
                     }
                 }
                 // Its points on a segment (a lone point after a break may come along).
-                let seg: Vec<DVec2> = (0..pts.len())
-                    .filter(|&k| pts[k].is_finite())
-                    .filter(|&k| {
-                        (k > 0 && pts[k - 1].is_finite())
-                            || pts.get(k + 1).is_some_and(|p| p.is_finite())
-                    })
-                    .map(|k| pts[k])
-                    .collect();
+                let seg = on_a_segment(pts);
                 for (k, p) in seg.iter().enumerate() {
                     let shared = k == 0 && joined.last() == Some(p);
                     if !(shared || k == 0 && added[0] || p == &ends[1] && added[1]) {

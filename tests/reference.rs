@@ -11,7 +11,7 @@ use glam::DVec2;
 use horizon::expr::Expression;
 use horizon::grid::Refine;
 use horizon::horizon::{Anchor, Horizon};
-use horizon::scene::{pieces_with_cut, prepare, Occlusion, Scene};
+use horizon::scene::{pieces_with_cut, prepare, Occlusion, Prepared, Scene};
 use horizon::view::View;
 use horizon::Lines;
 use proptest::prelude::*;
@@ -399,8 +399,8 @@ impl std::fmt::Display for SceneCase {
     }
 }
 
-/// Prepares the scene, runs the engine over its items and checks them.
-fn check_scene(case: &SceneCase, n: usize) -> Result<Totals, String> {
+/// The case's scene, prepared, and its items as lines for the model.
+fn prepared(case: &SceneCase) -> Result<(Scene, Prepared, Vec<Line>), String> {
     let mut scene = Scene::new(Expression::parse(&case.expr).map_err(|e| e.to_string())?);
     scene.grid = case.grid;
     scene.lines = case.lines;
@@ -416,6 +416,12 @@ fn check_scene(case: &SceneCase, n: usize) -> Result<Totals, String> {
             anchors: it.anchors.iter().map(|&a| a as usize).collect(),
         })
         .collect();
+    Ok((scene, prepared, lines))
+}
+
+/// Prepares the scene, runs the engine over its items and checks them.
+fn check_scene(case: &SceneCase, n: usize) -> Result<Totals, String> {
+    let (scene, _, lines) = prepared(case)?;
     check_lines(&lines, scene.tolerance, n).map_err(|e| {
         let mut s = format!("{e}\nscene: {case}");
         let _ = write!(s, "\nitems ({}):", lines.len());
@@ -493,6 +499,16 @@ proptest! {
         let r = check_scene(&case, 16);
         prop_assert!(r.is_ok(), "{}", r.unwrap_err());
     }
+
+    /// Two engines, one each side of a cut of the page, against the model.
+    #[test]
+    fn random_surfaces_cut_in_two_match_the_reference(
+        case in scene_case(),
+        at in prop_oneof![Just(0.5), 0.0..=1.0f64],
+    ) {
+        let r = check_cut_scene(&case, at, 16);
+        prop_assert!(r.is_ok(), "{}", r.unwrap_err());
+    }
 }
 
 /// [`check_scene`] with the page cut in two at the page X `at` (a fraction of the items'
@@ -500,21 +516,8 @@ proptest! {
 /// joined again across the cut are held to the same model, and they draw what the uncut
 /// engine draws to within rounding, a few tolerances at each place a line crosses the cut.
 fn check_cut_scene(case: &SceneCase, at: f64, n: usize) -> Result<(), String> {
-    let mut scene = Scene::new(Expression::parse(&case.expr).map_err(|e| e.to_string())?);
-    scene.grid = case.grid;
-    scene.lines = case.lines;
-    scene.occlusion = case.occlusion;
-    scene.refine = case.refine;
-    scene.view = View::new(case.az, case.el).map_err(|e| e.to_string())?;
-    let prepared = prepare(&scene).map_err(|e| e.to_string())?;
+    let (scene, prepared, lines) = prepared(case)?;
     let items = &prepared.items;
-    let lines: Vec<Line> = items
-        .iter()
-        .map(|it| Line {
-            points: it.points.to_vec(),
-            anchors: it.anchors.iter().map(|&a| a as usize).collect(),
-        })
-        .collect();
     let xs = || {
         lines
             .iter()
@@ -561,25 +564,6 @@ fn check_cut_scene(case: &SceneCase, at: f64, n: usize) -> Result<(), String> {
         )));
     }
     Ok(())
-}
-
-proptest! {
-    #![proptest_config(ProptestConfig {
-        cases: cases(100),
-        failure_persistence: None,
-        rng_seed: seed(),
-        ..ProptestConfig::default()
-    })]
-
-    /// Two engines, one each side of a cut of the page, against the model.
-    #[test]
-    fn random_surfaces_cut_in_two_match_the_reference(
-        case in scene_case(),
-        at in prop_oneof![Just(0.5), 0.0..=1.0f64],
-    ) {
-        let r = check_cut_scene(&case, at, 16);
-        prop_assert!(r.is_ok(), "{}", r.unwrap_err());
-    }
 }
 
 // ---------------------------------------------------------------------------------------
