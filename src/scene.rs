@@ -1668,51 +1668,107 @@ fn pieces_of(
         }
         return one.engine.peak_breakpoints();
     }
-    if rayon::current_num_threads() < 2 {
-        // One thread asked for (`RAYON_NUM_THREADS=1`, a batch of plots run side by side,
-        // say): the two sides take turns on it. The same cut, so the same drawing.
-        let (mut left, mut right) = (side(Some(false)), side(Some(true)));
-        let (mut l, mut r) = (Batch::default(), Batch::default());
-        for range in chunks {
-            left.run(items, range.clone(), &mut l);
-            right.run(items, range, &mut r);
-            emit(&[&l, &r]);
-        }
-        return left.engine.peak_breakpoints() + right.engine.peak_breakpoints();
-    }
     // Each side's engine on a thread of its own, the pieces taken here in item order as
     // the batches come: a few batches in flight, then a side waits, so the pieces held
-    // stay bounded. Spent batches go back to their side to be filled again.
+    // stay bounded. Spent batches go back to their side to be filled again. With one
+    // thread asked for (`RAYON_NUM_THREADS=1`: a batch of plots run side by side, say),
+    // or where the system refuses a thread, a side runs here instead, taking turns: the
+    // same cut, so the same drawing.
+    let threads = rayon::current_num_threads() >= 2;
     std::thread::scope(|scope| {
-        let run = |right: bool| {
+        let run = |right: bool| -> Runner {
+            let here = || Runner::Here(Box::new(side(Some(right))), Box::default());
+            if !threads || refuse_thread(right) {
+                return here();
+            }
             let (to_main, from_side) = std::sync::mpsc::sync_channel::<Batch>(2);
             let (to_side, spare) = std::sync::mpsc::channel::<Batch>();
             let chunks = chunks.clone();
             let side = &side;
-            let worker = scope.spawn(move || {
-                let mut engine = side(Some(right));
-                for range in chunks {
-                    let mut batch = spare.try_recv().unwrap_or_default();
-                    engine.run(items, range, &mut batch);
-                    if to_main.send(batch).is_err() {
-                        break;
+            let spawned = std::thread::Builder::new()
+                .name(format!("horizon-{}", if right { "right" } else { "left" }))
+                .spawn_scoped(scope, move || {
+                    let mut engine = side(Some(right));
+                    for range in chunks {
+                        let mut batch = spare.try_recv().unwrap_or_default();
+                        engine.run(items, range, &mut batch);
+                        if to_main.send(batch).is_err() {
+                            break;
+                        }
                     }
-                }
-                engine.engine.peak_breakpoints()
-            });
-            (from_side, to_side, worker)
+                    engine.engine.peak_breakpoints()
+                });
+            match spawned {
+                Ok(worker) => Runner::Thread(from_side, to_side, worker),
+                Err(_) => here(),
+            }
         };
-        let (left, right) = (run(false), run(true));
-        for (l, r) in left.0.iter().zip(right.0.iter()) {
-            emit(&[&l, &r]);
-            let _ = left.1.send(l);
-            let _ = right.1.send(r);
+        let mut runners = [run(false), run(true)];
+        'chunks: for range in chunks.clone() {
+            let mut batches = [Batch::default(), Batch::default()];
+            for (runner, batch) in runners.iter_mut().zip(&mut batches) {
+                *batch = match runner {
+                    // A side whose thread ended early has panicked: said at the join.
+                    Runner::Thread(from, ..) => match from.recv() {
+                        Ok(b) => b,
+                        Err(_) => break 'chunks,
+                    },
+                    Runner::Here(engine, spare) => {
+                        let mut b = std::mem::take(&mut **spare);
+                        engine.run(items, range.clone(), &mut b);
+                        b
+                    }
+                };
+            }
+            emit(&[&batches[0], &batches[1]]);
+            for (runner, batch) in runners.iter_mut().zip(batches) {
+                match runner {
+                    Runner::Thread(_, back, _) => {
+                        let _ = back.send(batch);
+                    }
+                    Runner::Here(_, spare) => **spare = batch,
+                }
+            }
         }
-        [left.2, right.2]
+        runners
             .into_iter()
-            .map(|w| w.join().expect("a side's engine panicked"))
+            .map(|r| match r {
+                Runner::Thread(from, back, worker) => {
+                    drop((from, back));
+                    worker.join().expect("a side's engine panicked")
+                }
+                Runner::Here(engine, _) => engine.engine.peak_breakpoints(),
+            })
             .sum()
     })
+}
+
+/// How one side of a cut page runs ([`pieces_of`]): on a thread of its own, sending its
+/// batches and given them back, or here, with its spare batch.
+enum Runner<'scope, 'a> {
+    Thread(
+        std::sync::mpsc::Receiver<Batch>,
+        std::sync::mpsc::Sender<Batch>,
+        std::thread::ScopedJoinHandle<'scope, usize>,
+    ),
+    Here(Box<Side<'a>>, Box<Batch>),
+}
+
+/// Tests set these bits to have the left (1) or the right (2) engine of a cut page run
+/// as if the system had refused it a thread.
+#[cfg(test)]
+static REFUSE_THREADS: std::sync::atomic::AtomicU8 = std::sync::atomic::AtomicU8::new(0);
+
+/// Whether to run the `right` (or left) side as if the system refused it a thread
+/// ([`REFUSE_THREADS`], tests only).
+fn refuse_thread(right: bool) -> bool {
+    #[cfg(test)]
+    return REFUSE_THREADS.load(std::sync::atomic::Ordering::Relaxed) & (1 << u8::from(right)) != 0;
+    #[cfg(not(test))]
+    {
+        let _ = right;
+        false
+    }
 }
 
 /// Items whose pieces are found per batch, on both sides of the cut at once, before they
@@ -2357,6 +2413,28 @@ pub fn plot_with_stats(scene: &Scene) -> Result<(Drawing, Stats)> {
 mod tests {
     use super::*;
     use proptest::prelude::*;
+
+    /// A cut page whose engines get no thread of their own, or only one of them, draws
+    /// what it draws with both.
+    #[test]
+    fn a_cut_page_without_threads_draws_the_same() {
+        let mut s = scene("sin(2*x)*cos(z)");
+        s.grid = (400, 360);
+        s.view = View::new(40.0, 35.0).unwrap();
+        let p = prepare(&s).unwrap();
+        assert!(cut_of(&p.items).is_some(), "the scene must be cut");
+        let with = remove_hidden(&p.items, s.tolerance);
+        assert!(!with.0.is_empty());
+        for refused in [1, 2, 3] {
+            REFUSE_THREADS.store(refused, std::sync::atomic::Ordering::Relaxed);
+            let without = remove_hidden(&p.items, s.tolerance);
+            REFUSE_THREADS.store(0, std::sync::atomic::Ordering::Relaxed);
+            assert!(
+                with == without,
+                "threads refused ({refused}): the drawing differs"
+            );
+        }
+    }
 
     /// The finite points of `points` that have a finite neighbour: those on a segment.
     fn on_a_segment(points: &[DVec2]) -> Vec<DVec2> {
