@@ -872,27 +872,18 @@ fn build(
 /// grid samples that the first fit saw. The map is a similarity, so relative errors keep.
 fn refit(items: &mut Items, proj: Projection, page: Page, margin: f64) -> Projection {
     use rayon::prelude::*;
-    type Boxed = (DVec2, DVec2);
-    let empty = (DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY));
-    let join = |(lo, hi): Boxed, (a, b): Boxed| {
-        (
-            DVec2::new(lo.x.min(a.x), lo.y.min(a.y)),
-            DVec2::new(hi.x.max(b.x), hi.y.max(b.y)),
-        )
-    };
-    // Boxed in fixed chunks, in parallel, and the chunks' boxes joined in order: the same
-    // box whatever the threads (the points are finite, and `min`, `max` of finite values
-    // depend on their order only for the sign of a zero, which is then fixed too).
-    let boxes: Vec<Boxed> = items
+    // The box of the finite points, in parallel: in the total order, so the same box
+    // however the points are grouped (`Projection::union_extent`).
+    let [x0, x1, y0, y1] = items
         .points
         .par_chunks(REFIT_CHUNK)
         .map(|c| {
-            c.iter()
-                .filter(|p| p.is_finite())
-                .fold(empty, |b, &p| join(b, (p, p)))
+            c.iter().fold(Projection::EMPTY_EXTENT, |e, &p| {
+                Projection::extend_extent(e, p)
+            })
         })
-        .collect();
-    let (lo, hi) = boxes.into_iter().fold(empty, join);
+        .reduce(|| Projection::EMPTY_EXTENT, Projection::union_extent);
+    let (lo, hi) = (DVec2::new(x0, y0), DVec2::new(x1, y1));
     if !(lo.x <= hi.x && lo.y <= hi.y) {
         return proj;
     }
@@ -1877,26 +1868,6 @@ impl<'a> Side<'a> {
                     self.part(&item, i, 0, item.points, [false; 2], out);
                 }
                 Some((c, right)) => {
-                    // Most items lie wholly on one side: told without copying them.
-                    if item.points.len() >= 2 {
-                        let mut side = None;
-                        for p in item.points {
-                            let s = p.is_finite().then_some(p.x >= c);
-                            if s.is_none() || side.is_some_and(|t| Some(t) != s) {
-                                side = None;
-                                break;
-                            }
-                            side = s;
-                        }
-                        if let Some(s) = side {
-                            if s == right {
-                                self.anchors.make(items, &item);
-                                self.part(&item, i, 0, item.points, [false; 2], out);
-                            }
-                            self.anchors.release(i, &item);
-                            continue;
-                        }
-                    }
                     // The anchors are made only for an item with a part on this side.
                     let mut made = false;
                     clip(item.points, c, &mut clipped, |ord, on_right, pts, added| {
@@ -1976,6 +1947,14 @@ fn clip(
     buf: &mut Vec<DVec2>,
     mut f: impl FnMut(usize, bool, &[DVec2], [bool; 2]),
 ) {
+    // Most lines lie wholly on one side, finite: one part, the line itself, uncopied.
+    if let Some(&first) = points.first().filter(|_| points.len() >= 2) {
+        let right = first.x >= c;
+        if points.iter().all(|p| p.is_finite() && (p.x >= c) == right) {
+            f(0, right, points, [false; 2]);
+            return;
+        }
+    }
     buf.clear();
     let mut ord = 0;
     let mut side = None::<bool>;
