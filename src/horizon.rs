@@ -962,7 +962,12 @@ impl Horizon {
                 let within = |a: f64, b: f64| lu <= a && a <= hu && lv <= b && b <= hv;
                 // Without an anchor the line covers only itself: inside the band that
                 // changes nothing, beyond it it is a band of its own (the general path).
-                let q_in = anchor_here && within(seg_at(anchor, k, u), seg_at(anchor, k, v));
+                let (qu, qv) = if anchor_here {
+                    (seg_at(anchor, k, u), seg_at(anchor, k, v))
+                } else {
+                    (0.0, 0.0)
+                };
+                let q_in = anchor_here && within(qu, qv);
                 if (q_in || !anchor_here) && within(pu, pv) {
                     if let Some(iv) = deeper_than(r, depth, (u, v, pu, pv), (lu, lv, hu, hv)) {
                         pieces.deep(iv);
@@ -996,6 +1001,26 @@ impl Horizon {
                     emit.push_one((u, v), (Lin::lo_of(r), hi), (lu, pu, lv, pv), epoch, left);
                     u = v;
                     continue;
+                }
+                // Beyond one bound and on it at one end, as the pieces and lines of a
+                // wireframe strip start or end on the silhouette: what the general path
+                // makes of it, without its buffers (see `one_side_step`).
+                if q_in && ((pu <= lu && pv <= lv) || (pu >= hu && pv >= hv)) && one_side_on() {
+                    let inp = inputs();
+                    let step = one_side_step(
+                        (r, &inp),
+                        (u, v, pu, pv),
+                        (lu, lv, hu, hv),
+                        (qu, qv),
+                        (j, k),
+                        (tol, depth),
+                    );
+                    if let Some((kind, band)) = step {
+                        pieces.add(at_u, at_v, true, !v_is_vertex, kind);
+                        emit.push(u, v, &[band], &inp, left);
+                        u = v;
+                        continue;
+                    }
                 }
             }
             let inputs = inputs();
@@ -1375,6 +1400,134 @@ fn visible_in(
     }
 }
 
+#[cfg(test)]
+thread_local! {
+    /// Tests turn [`one_side_step`] off to hold it to the general path, and count the
+    /// steps it takes.
+    static ONE_SIDE: std::cell::Cell<(bool, usize)> = const { std::cell::Cell::new((true, 0)) };
+}
+
+/// Whether the sweep may try [`one_side_step`] (always, but in tests that turn it off).
+#[inline]
+fn one_side_on() -> bool {
+    #[cfg(test)]
+    return ONE_SIDE.with(|c| {
+        let (on, n) = c.get();
+        c.set((on, n + usize::from(on)));
+        on
+    });
+    #[cfg(not(test))]
+    true
+}
+
+/// One step of the sweep over the one band `r` of the slab being read (`inp.group`), for
+/// a line segment `(u, v, pu, pv)` that lies beyond one bound or on it at both ends
+/// (bounds `(lu, lv, hu, hv)` over `[u, v]`), segment `j` of the line, with its anchor's
+/// segment `k` inside the band (values `(qu, qv)`): what kind of seen stretch the line
+/// is there (a significant one, all of `[u, v]`), and the one band the step makes, exactly as the general path of
+/// [`Horizon::merge_monotone`] decides them — or `None` where that path might decide
+/// anything else (a crossing to split at, a tie, a stretch hidden or deep, two bands), to
+/// leave the step to it. Such steps, a line that starts or ends on the silhouette and
+/// leaves it, are a third of the steps of a dense wireframe.
+#[inline]
+fn one_side_step(
+    (r, inp): (&Rec, &Inputs),
+    (u, v, pu, pv): (f64, f64, f64, f64),
+    (lu, lv, hu, hv): (f64, f64, f64, f64),
+    (qu, qv): (f64, f64),
+    (j, k): (usize, usize),
+    (tol, depth): (f64, f64),
+) -> Option<(Kind, OutBand)> {
+    // Nothing crosses anything (the general path splits only where the signs change).
+    let changes = |du: f64, dv: f64| (du < 0.0 && dv > 0.0) || (du > 0.0 && dv < 0.0);
+    if changes(pu - lu, pv - lv)
+        || changes(pu - hu, pv - hv)
+        || changes(qu - lu, qv - lv)
+        || changes(qu - hu, qv - hv)
+        || changes(pu - qu, pv - qv)
+    {
+        return None;
+    }
+    let x_per_w = (if u.abs() > v.abs() { u.abs() } else { v.abs() }) / (v - u);
+    let pe = Ends::new(pu, pv, x_per_w);
+    let qe = Ends::new(qu, qv, x_per_w);
+    let (le, he) = (Ends::new(lu, lv, x_per_w), Ends::new(hu, hv, x_per_w));
+    // Hidden at an end at most: seen over all of [u, v]. (Never deep there either: a
+    // line on or beyond a bound at both ends is nowhere deeper inside than a depth >= 0,
+    // the engine's, over a stretch of positive length, which is what `deeper_than` asks.)
+    if let Some((s, e)) = inside(u, v, pu - hu, pv - hv, lu - pu, lv - pv) {
+        if !(s == e && (s == u || s == v)) {
+            return None;
+        }
+    }
+    debug_assert!(deeper_than(r, depth, (u, v, pu, pv), (lu, lv, hu, hv)).is_none());
+    // Within the grown band all over is a tie, or a stretch too faint to draw. Only the
+    // bound the line is beyond is grown: the other, grown too, is beyond it still.
+    let w = r.x1 - r.x0;
+    let beyond_lo = pu <= lu && pv <= lv && pu <= hu && pv <= hv;
+    let beyond_hi = pu >= hu && pv >= hv && pu >= lu && pv >= lv;
+    if !(beyond_lo || beyond_hi) {
+        // A band whose bounds rounding has put the wrong way round.
+        return None;
+    }
+    let grown = if beyond_lo {
+        let el = grow(tol, (r.lo1 - r.lo0) / w, pe.n, le.n);
+        debug_assert_eq!(el, grow_by(r, tol, pe.n, (le.n, he.n)).0);
+        nonpositive(u, v, lu - el - pu, lv - el - pv)
+    } else {
+        let eh = grow(tol, (r.hi1 - r.hi0) / w, pe.n, he.n);
+        debug_assert_eq!(eh, grow_by(r, tol, pe.n, (le.n, he.n)).1);
+        nonpositive(u, v, pu - hu - eh, pv - hv - eh)
+    };
+    // The other bound's part of the general path's grown interval, where it is finite,
+    // is all of [u, v]; where it is not, that one is empty, and seen there as here.
+    debug_assert!(
+        covers(grown.as_slice(), u, v) || {
+            let (el, eh) = grow_by(r, tol, pe.n, (le.n, he.n));
+            let general = inside(u, v, pu - hu - eh, pv - hv - eh, lu - el - pu, lv - el - pv);
+            !covers(general.as_slice(), u, v)
+        }
+    );
+    if covers(grown.as_slice(), u, v) {
+        return None;
+    }
+    let m = 0.5 * (u + v);
+    let kind = if lerp(u, v, pu, pv, m) > r.hi(m) {
+        Kind::Underside
+    } else {
+        Kind::Visible
+    };
+    let (pm, qm) = (seg_at(inp.line, j, m), seg_at(inp.anchor, k, m));
+    let on_line = (Src::Line(j as u32), pm, pe);
+    let on_anchor = (Src::Anchor(k as u32), qm, qe);
+    let (mut lo, mut hi) = if qm < pm || qe.same(&pe) {
+        (on_anchor, on_line)
+    } else {
+        (on_line, on_anchor)
+    };
+    let (lm, hm) = (r.lo(m), r.hi(m));
+    if hm < lo.1 - touch(he.n, lo.2.n) || lm > hi.1 + touch(le.n, hi.2.n) {
+        return None;
+    }
+    let old = old_band(0);
+    let older = |a: Src, b: Src| inp.id(a) < inp.id(b);
+    if if le.same(&lo.2) {
+        older(old.lo, lo.0)
+    } else {
+        lm < lo.1
+    } {
+        lo = (old.lo, lm, le);
+    }
+    if if he.same(&hi.2) {
+        older(old.hi, hi.0)
+    } else {
+        hm > hi.1
+    } {
+        hi = (old.hi, hm, he);
+    }
+    Some((kind, OutBand { lo: lo.0, hi: hi.0 }))
+}
+
 /// Where the line segment `(u, v, pu, pv)` lies inside band `r` (bounds `(lu, lv, hu, hv)`
 /// over `[u, v]`) deeper than `depth` mm, perpendicular to either bound; `None` where it
 /// nowhere does over a stretch of positive length.
@@ -1419,11 +1572,23 @@ fn deeper_than(
 #[inline]
 fn grow_by(r: &Rec, tol: f64, np: f64, (nl, nh): (f64, f64)) -> (f64, f64) {
     let w = r.x1 - r.x0;
-    let el = tol * secant((r.lo1 - r.lo0) / w);
-    let eh = tol * secant((r.hi1 - r.hi0) / w);
-    let (tl, th) = (2.0 * touch(np, nl), 2.0 * touch(np, nh));
+    (
+        grow(tol, (r.lo1 - r.lo0) / w, np, nl),
+        grow(tol, (r.hi1 - r.hi0) / w, np, nh),
+    )
+}
+
+/// One bound's part of [`grow_by`]: a bound of slope `s` and rounding scale `nb`.
+#[inline]
+fn grow(tol: f64, s: f64, np: f64, nb: f64) -> f64 {
+    let e = tol * secant(s);
+    let t = 2.0 * touch(np, nb);
     // Compared, not `max`ed: a NaN tolerance stays NaN rather than being swallowed.
-    (if tl > el { tl } else { el }, if th > eh { th } else { eh })
+    if t > e {
+        t
+    } else {
+        e
+    }
 }
 
 /// Slopes closer than this (page mm per mm) are parallel: a tie. Rounding gives ties a
@@ -2712,6 +2877,126 @@ mod perturbation {
             let after = drawn(&moved);
             prop_assert!((after - base).abs() <= 5.0 * 0.01 * lines.len() as f64,
                 "drawn length {base} became {after}");
+        }
+    }
+}
+
+#[cfg(test)]
+mod one_side {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// A wireframe of `h` (rows of heights) fed to an engine as the scene feeds it: row by
+    /// row front to back, each row after the pieces across the strip before it, each
+    /// piece anchored to the piece before it and to the row in front, each row to the row
+    /// in front and the strip's edge pieces. Page X of point (i, j) is `i + slant·j`, Y
+    /// `h − j` (page Y grows downward, so rows further back are higher). Returns every
+    /// piece drawn and the silhouette at the end, segment numbers counted from the
+    /// engine's first.
+    fn wireframe(h: &[Vec<f64>], slant: f64, want_hidden: bool) -> (Vec<PieceBuf>, Vec<Rec>) {
+        let mut e = Horizon::new(DEFAULT_TOLERANCE_MM);
+        let base = e.next_id;
+        let row = |j: usize| -> Vec<DVec2> {
+            (0..h[j].len())
+                .map(|i| DVec2::new(i as f64 + slant * j as f64, h[j][i] - j as f64))
+                .collect()
+        };
+        let mut drawn = Vec::new();
+        let mut run = |e: &mut Horizon, line: &[DVec2], anchors: &[&Anchor]| {
+            let (mut vis, mut hid) = (PieceBuf::default(), PieceBuf::default());
+            e.process_into(line, anchors, &mut vis, want_hidden.then_some(&mut hid));
+            drawn.push(vis);
+            drawn.push(hid);
+        };
+        let first = row(0);
+        run(&mut e, &first, &[]);
+        let mut front = first;
+        for j in 1..h.len() {
+            let back = row(j);
+            let near = Anchor::new(&front);
+            let pieces: Vec<Vec<DVec2>> =
+                (0..front.len()).map(|i| vec![front[i], back[i]]).collect();
+            let made: Vec<Option<Anchor>> = pieces.iter().map(|p| Anchor::new(p)).collect();
+            for i in 0..pieces.len() {
+                let mut anchors: Vec<&Anchor> = Vec::new();
+                if i > 0 {
+                    anchors.extend(made[i - 1].as_ref());
+                }
+                anchors.extend(near.as_ref());
+                run(&mut e, &pieces[i], &anchors);
+            }
+            let mut anchors: Vec<&Anchor> = near.iter().collect();
+            anchors.extend(made[0].as_ref());
+            anchors.extend(made[made.len() - 1].as_ref());
+            run(&mut e, &back, &anchors);
+            front = back;
+        }
+        let rebase = |id: u64| if id == NO_ID { id } else { id - base };
+        let silhouette = e
+            .left
+            .iter()
+            .chain(e.right.iter().rev())
+            .map(|r| Rec {
+                lo_id: rebase(r.lo_id),
+                hi_id: rebase(r.hi_id),
+                ..*r
+            })
+            .collect();
+        (drawn, silhouette)
+    }
+
+    /// The wireframe with [`one_side_step`] on and off, and how many steps it took.
+    fn both_ways(h: &[Vec<f64>], slant: f64, want_hidden: bool) -> (bool, usize) {
+        ONE_SIDE.with(|c| c.set((true, 0)));
+        let fast = wireframe(h, slant, want_hidden);
+        let taken = ONE_SIDE.with(|c| c.get().1);
+        ONE_SIDE.with(|c| c.set((false, 0)));
+        let general = wireframe(h, slant, want_hidden);
+        ONE_SIDE.with(|c| c.set((true, 0)));
+        (fast == general, taken)
+    }
+
+    /// A smooth wave seen from above: the pieces and rows of its strips start and end on
+    /// the silhouette, the steps [`one_side_step`] is for, and it takes thousands of them.
+    #[test]
+    fn a_wave_is_the_same_without_the_one_side_steps() {
+        let h: Vec<Vec<f64>> = (0..40)
+            .map(|j| {
+                (0..40)
+                    .map(|i| 3.0 * (0.3 * i as f64).sin() * (0.2 * j as f64).cos())
+                    .collect()
+            })
+            .collect();
+        let (same, taken) = both_ways(&h, 0.4, false);
+        assert!(
+            same,
+            "the one-side steps change the drawing or the silhouette"
+        );
+        assert!(taken > 1000, "only {taken} one-side steps tried");
+    }
+
+    proptest! {
+        #![proptest_config(crate::proptest_config(256))]
+        /// Random wireframes, heights from a few values (so that ties and touching bounds
+        /// are common) or any: the same pieces and the same silhouette, segment numbers
+        /// and all, with the one-side steps as without them.
+        #[test]
+        fn random_wireframes_are_the_same_without_the_one_side_steps(
+            rows in 2usize..8,
+            cols in 2usize..10,
+            coarse in any::<bool>(),
+            values in prop::collection::vec(-40i32..40, 80),
+            slant in prop::sample::select(vec![0.0, 0.25, 0.5, -0.5, 1.0, 3.0]),
+            want_hidden in any::<bool>(),
+        ) {
+            let h: Vec<Vec<f64>> = (0..rows)
+                .map(|j| (0..cols).map(|i| {
+                    let v = values[(j * cols + i) % values.len()];
+                    if coarse { (v / 10) as f64 } else { v as f64 * 0.137 }
+                }).collect())
+                .collect();
+            let (same, _) = both_ways(&h, slant, want_hidden);
+            prop_assert!(same);
         }
     }
 }

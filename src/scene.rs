@@ -333,11 +333,26 @@ struct Curve {
 
 /// The lines handed to the horizon engine, in processing order: the points of all of them
 /// in one array, per item a small fixed record, and per curve what its items share.
-#[derive(Debug, Clone, Default, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Items {
     points: Vec<DVec2>,
     meta: Vec<Meta>,
     curves: Vec<Curve>,
+    /// The box of `points` as [`Projection::extend_extent`] makes it, kept as they are
+    /// pushed (each item's while it is in cache), so that the refit need not read them all
+    /// again; `None` once points are replaced.
+    extent: Option<[f64; 4]>,
+}
+
+impl Default for Items {
+    fn default() -> Items {
+        Items {
+            points: Vec::new(),
+            meta: Vec::new(),
+            curves: Vec::new(),
+            extent: Some(Projection::EMPTY_EXTENT),
+        }
+    }
 }
 
 impl Items {
@@ -421,6 +436,11 @@ impl Items {
                 .expect("anchor index below u32::MAX");
         }
         self.points.extend_from_slice(points);
+        if let Some(e) = &mut self.extent {
+            *e = points
+                .iter()
+                .fold(*e, |e, &p| Projection::extend_extent(e, p));
+        }
         self.meta.push(Meta {
             end: self.points.len(),
             anchors: a,
@@ -448,6 +468,7 @@ impl Items {
             m.end = points.len();
         }
         self.points = points;
+        self.extent = None;
     }
 }
 
@@ -872,17 +893,20 @@ fn build(
 /// grid samples that the first fit saw. The map is a similarity, so relative errors keep.
 fn refit(items: &mut Items, proj: Projection, page: Page, margin: f64) -> Projection {
     use rayon::prelude::*;
-    // The box of the finite points, in parallel: in the total order, so the same box
-    // however the points are grouped (`Projection::union_extent`).
-    let [x0, x1, y0, y1] = items
-        .points
-        .par_chunks(REFIT_CHUNK)
-        .map(|c| {
-            c.iter().fold(Projection::EMPTY_EXTENT, |e, &p| {
-                Projection::extend_extent(e, p)
+    // The box of the finite points, kept while they were pushed or else found in
+    // parallel: in the total order, so the same box however the points are grouped
+    // (`Projection::union_extent`).
+    let [x0, x1, y0, y1] = items.extent.unwrap_or_else(|| {
+        items
+            .points
+            .par_chunks(REFIT_CHUNK)
+            .map(|c| {
+                c.iter().fold(Projection::EMPTY_EXTENT, |e, &p| {
+                    Projection::extend_extent(e, p)
+                })
             })
-        })
-        .reduce(|| Projection::EMPTY_EXTENT, Projection::union_extent);
+            .reduce(|| Projection::EMPTY_EXTENT, Projection::union_extent)
+    });
     let (lo, hi) = (DVec2::new(x0, y0), DVec2::new(x1, y1));
     if !(lo.x <= hi.x && lo.y <= hi.y) {
         return proj;
@@ -920,6 +944,7 @@ fn refit(items: &mut Items, proj: Projection, page: Page, margin: f64) -> Projec
                 *p = map(*p);
             }
         });
+    items.extent = None;
     let o = map(DVec2::new(proj.ox, proj.oy));
     Projection {
         scale: proj.scale * k,
