@@ -245,54 +245,58 @@ impl<'a> Facing<'a> {
         if path.points.len() < 2 {
             return;
         }
-        let (family, at) = (path.family, path.at);
+        // An edge-on family has no parameter at any point.
+        if self.param(path.family, path.at, path.points[0]).is_none() {
+            return;
+        }
         // The tail, then the head (on the reversed path).
         for limit in [reach[1], reach[0]] {
-            let Some(ts) = path
-                .points
-                .iter()
-                .map(|&p| self.param(family, at, p))
-                .collect::<Option<Vec<f64>>>()
-            else {
-                return;
-            };
-            self.fix_tail(path, &ts, s, (limit, tol));
+            self.fix_tail(path, s, (limit, tol));
             path.points.reverse();
         }
     }
 
-    /// Fixes the last end of `path`, whose points have parameters `ts`, carrying it on no
-    /// farther than page X `limit` and following its curve to within `tol` mm.
-    fn fix_tail(&self, path: &mut Path, ts: &[f64], s: f64, (limit, tol): (f64, f64)) {
+    /// The curve parameter of point `i` of `path`, not edge-on: only the few points next
+    /// to an end are asked for, of paths of hundreds.
+    fn param_of(&self, path: &Path, i: usize) -> f64 {
+        self.param(path.family, path.at, path.points[i])
+            .unwrap_or(f64::NAN)
+    }
+
+    /// Fixes the last end of `path`, carrying it on no farther than page X `limit` and
+    /// following its curve to within `tol` mm.
+    fn fix_tail(&self, path: &mut Path, s: f64, (limit, tol): (f64, f64)) {
         let (family, at) = (path.family, path.at);
-        let n = ts.len();
-        if n < 2 || ts[n - 1] == ts[n - 2] {
+        let n = path.points.len();
+        let ts = |path: &Path, i: usize| self.param_of(path, i);
+        if n < 2 || ts(path, n - 1) == ts(path, n - 2) {
             return;
         }
-        let end = ts[n - 1];
+        let end = ts(path, n - 1);
         let v_end = s * self.facing_at(family, at, end);
         if v_end.is_nan() {
             return;
         }
-        if v_end < -FACING_EPS && self.continues(family, at, ts[n - 2], end) {
+        if v_end < -FACING_EPS && self.continues(family, at, ts(path, n - 2), end) {
             // Overshoot: walk back to the last point facing the right way, within reach.
             let mut i = n - 1;
             let mut walked = 0.0;
             while i > 0 && walked <= MAX_TRIM_MM {
                 walked += path.points[i].distance(path.points[i - 1]);
-                let v = s * self.facing_at(family, at, ts[i - 1]);
+                let v = s * self.facing_at(family, at, ts(path, i - 1));
                 if v.is_nan() {
                     return;
                 }
                 i -= 1;
                 if v > 0.0 {
-                    let t = self.zero(family, at, s, ts[i], ts[i + 1]);
+                    let (t_i, t_next) = (ts(path, i), ts(path, i + 1));
+                    let t = self.zero(family, at, s, t_i, t_next);
                     let mut q = self.page(family, at, t);
                     if !self.on_page(q) {
                         // Between sparse samples the curve may leave the page, which is
                         // fitted to the samples: then the end is put on the drawn chord.
                         let (a, b) = (path.points[i], path.points[i + 1]);
-                        let w = ((t - ts[i]) / (ts[i + 1] - ts[i])).clamp(0.0, 1.0);
+                        let w = ((t - t_i) / (t_next - t_i)).clamp(0.0, 1.0);
                         q = a + (b - a) * w;
                     }
                     path.points.truncate(i + 1);
@@ -307,7 +311,7 @@ impl<'a> Facing<'a> {
             // nothing lies in front of it); keep it.
         }
         if v_end > FACING_EPS {
-            self.carry_on(path, ts, s, (limit, tol));
+            self.carry_on(path, s, (limit, tol));
         }
     }
 
@@ -317,14 +321,14 @@ impl<'a> Facing<'a> {
     /// front within the tolerance of it. (The curve alone cannot tell the two apart: a run
     /// cut short by a line in front, with a zero just behind that line, would be drawn on
     /// into the hidden part if the reach did not stop it.)
-    fn carry_on(&self, path: &mut Path, ts: &[f64], s: f64, (limit, tol): (f64, f64)) {
+    fn carry_on(&self, path: &mut Path, s: f64, (limit, tol): (f64, f64)) {
         let (family, at) = (path.family, path.at);
-        let n = ts.len();
-        let (end, end_pt) = (ts[n - 1], path.points[n - 1]);
+        let n = path.points.len();
+        let (end, end_pt) = (self.param_of(path, n - 1), path.points[n - 1]);
         let Some(t_lim) = self.param(family, at, DVec2::new(limit, end_pt.y)) else {
             return;
         };
-        if (t_lim - end) * (end - ts[n - 2]) <= 0.0 {
+        if (t_lim - end) * (end - self.param_of(path, n - 2)) <= 0.0 {
             return;
         }
         // Only if the limit lies past the fold (a NaN facing, f undefined there, does not).

@@ -396,6 +396,18 @@ impl Items {
         (0..self.len()).map(|i| self.get(i))
     }
 
+    /// The segments of all items: each item's points less one (none for an item of no
+    /// point), counted from where the items end, without making an [`Item`] of each.
+    pub fn segments(&self) -> usize {
+        let mut start = 0;
+        let mut n = 0;
+        for m in &self.meta {
+            n += (m.end - start).saturating_sub(1);
+            start = m.end;
+        }
+        n
+    }
+
     /// The points of all items, one after the other.
     pub fn points(&self) -> &[DVec2] {
         &self.points
@@ -1562,7 +1574,7 @@ pub fn remove_hidden_with(items: &Items, tolerance: f64, shallow: f64, want_hidd
             out.end(item, line_reach[1]);
         },
     );
-    stats.segments_in = items.iter().map(|i| i.points.len().saturating_sub(1)).sum();
+    stats.segments_in = items.segments();
     let (paths, reach) = out.finish(tolerance);
     (stats.segments_drawn, stats.drawn_length) = drawn(&paths);
     (paths, reach, stats)
@@ -2417,6 +2429,33 @@ pub fn plot_with_stats(scene: &Scene) -> Result<(Drawing, Stats)> {
 mod tests {
     use super::*;
     use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(crate::proptest_config(64))]
+        /// The segment count from where items end is that of the items one by one, and
+        /// the box kept as points are pushed is the box of the points.
+        #[test]
+        fn items_count_their_segments_and_box_their_points(
+            lens in prop::collection::vec(0usize..6, 0..20),
+            ys in prop::collection::vec(prop::option::weighted(0.9, -1e3f64..1e3), 40),
+        ) {
+            let mut items = Items::new();
+            let c = items.add_curve(true, Family::X, 0, 0.0);
+            let mut y = ys.iter().cycle();
+            for (i, &n) in lens.iter().enumerate() {
+                let pts: Vec<DVec2> = (0..n)
+                    .map(|k| DVec2::new(k as f64 - i as f64, y.next().unwrap().unwrap_or(f64::NAN)))
+                    .collect();
+                items.push(&pts, &[], c);
+            }
+            let one_by_one: usize = items.iter().map(|i| i.points.len().saturating_sub(1)).sum();
+            prop_assert_eq!(items.segments(), one_by_one);
+            let all = items.points().iter().fold(Projection::EMPTY_EXTENT, |e, &p| {
+                Projection::extend_extent(e, p)
+            });
+            prop_assert_eq!(items.extent, Some(all));
+        }
+    }
 
     /// A cut page whose engines get no thread of their own, or only one of them, draws
     /// what it draws with both.
