@@ -361,6 +361,15 @@ impl Items {
         Items::default()
     }
 
+    /// No items, with room for `points` points and `items` items.
+    pub fn with_capacity(points: usize, items: usize) -> Items {
+        Items {
+            points: Vec::with_capacity(points),
+            meta: Vec::with_capacity(items),
+            ..Items::default()
+        }
+    }
+
     /// How many items there are.
     pub fn len(&self) -> usize {
         self.meta.len()
@@ -435,6 +444,25 @@ impl Items {
     /// If it has more than [`MAX_ITEM_ANCHORS`] anchors, an anchor is `u32::MAX` or more,
     /// or the curve does not exist.
     pub fn push(&mut self, points: &[DVec2], anchors: &[usize], curve: usize) {
+        if let Some(e) = &mut self.extent {
+            *e = points
+                .iter()
+                .fold(*e, |e, &p| Projection::extend_extent(e, p));
+        }
+        self.push_within(points, anchors, curve);
+    }
+
+    /// Widens the box kept of the points by `e`, the box of points about to be pushed
+    /// with [`Items::push_within`].
+    fn extend_extent(&mut self, e: [f64; 4]) {
+        if let Some(k) = &mut self.extent {
+            *k = Projection::union_extent(*k, e);
+        }
+    }
+
+    /// [`Items::push`] of points whose box the caller has given [`Items::extend_extent`]
+    /// already.
+    fn push_within(&mut self, points: &[DVec2], anchors: &[usize], curve: usize) {
         assert!(
             anchors.len() <= MAX_ITEM_ANCHORS,
             "at most {MAX_ITEM_ANCHORS} anchors per item"
@@ -448,11 +476,6 @@ impl Items {
                 .expect("anchor index below u32::MAX");
         }
         self.points.extend_from_slice(points);
-        if let Some(e) = &mut self.extent {
-            *e = points
-                .iter()
-                .fold(*e, |e, &p| Projection::extend_extent(e, p));
-        }
         self.meta.push(Meta {
             end: self.points.len(),
             anchors: a,
@@ -908,7 +931,7 @@ fn refit(items: &mut Items, proj: Projection, page: Page, margin: f64) -> Projec
     // The box of the finite points, kept while they were pushed or else found in
     // parallel: in the total order, so the same box however the points are grouped
     // (`Projection::union_extent`).
-    let [x0, x1, y0, y1] = items.extent.unwrap_or_else(|| {
+    let all = || {
         items
             .points
             .par_chunks(REFIT_CHUNK)
@@ -918,7 +941,12 @@ fn refit(items: &mut Items, proj: Projection, page: Page, margin: f64) -> Projec
                 })
             })
             .reduce(|| Projection::EMPTY_EXTENT, Projection::union_extent)
-    });
+    };
+    debug_assert!(
+        items.extent.is_none_or(|e| e == all()),
+        "the box kept is the points' box"
+    );
+    let [x0, x1, y0, y1] = items.extent.unwrap_or_else(all);
     let (lo, hi) = (DVec2::new(x0, y0), DVec2::new(x1, y1));
     if !(lo.x <= hi.x && lo.y <= hi.y) {
         return proj;
@@ -1341,12 +1369,21 @@ impl Lines3<'_> {
         // so that the threads are not left idle meanwhile. The pieces of one strip go into
         // one buffer (points, and where each piece ends): one allocation per strip rather
         // than per piece.
-        type Strip = (Vec<DVec2>, Vec<(usize, Traced)>);
-        type LineAndStrip = ((Vec<DVec2>, Traced), Option<Strip>);
+        // With the box of their points, found here on the tracing threads rather than
+        // by the layout, which is the one thread of this stage that others wait for.
+        type Strip = (Vec<DVec2>, Vec<(usize, Traced)>, [f64; 4]);
+        type LineAndStrip = ((Vec<DVec2>, Traced, [f64; 4]), Option<Strip>);
+        let box_of = |pts: &[DVec2]| {
+            pts.iter().fold(Projection::EMPTY_EXTENT, |e, &p| {
+                Projection::extend_extent(e, p)
+            })
+        };
         let shares = budget.shares;
         let trace_line_and_strip = |t: usize| -> LineAndStrip {
             let job = (p, prim[t], t0, t1);
-            let line = self.trace(job, shares.probe(&job));
+            let (pts, traced) = self.trace(job, shares.probe(&job));
+            let b = box_of(&pts);
+            let line = (pts, traced, b);
             let strip = (t > 0).then(|| {
                 let (kp, k) = (prim[t - 1], prim[t]);
                 let (mut pts, mut ends) = (Vec::new(), Vec::with_capacity(sec.len()));
@@ -1358,17 +1395,24 @@ impl Lines3<'_> {
                     pts.extend_from_slice(&one);
                     ends.push((pts.len(), traced));
                 }
-                (pts, ends)
+                let b = box_of(&pts);
+                (pts, ends, b)
             });
             (line, strip)
         };
-        // Not reserved: a growing array only touches the memory it fills.
-        let mut items = Items::new();
+        // Reserved for the lines and pieces without refinement: the arrays grow to tens
+        // of megabytes, and grown step by step they are copied at every step that the
+        // allocator cannot remap in place. (Reserved memory that is never written is never
+        // touched either.)
+        let mut items = Items::with_capacity(
+            prim.len() * n_s + (prim.len() - 1) * n_s * 2,
+            prim.len() + (prim.len() - 1) * n_s,
+        );
         // One curve per secondary line, shared by its pieces in every strip.
         let sec_curves: Vec<usize> = sec.iter().map(|&b| self.curve(&mut items, s, b)).collect();
         let mut prev: Option<usize> = None; // item index of the line before
         let mut lay_out = |batch: &[usize], traced: Vec<LineAndStrip>| {
-            for (&t, ((pts, lt), strip)) in batch.iter().zip(traced) {
+            for (&t, ((pts, lt, line_box), strip)) in batch.iter().zip(traced) {
                 let mut anchors: &[usize] = &[];
                 let edges;
                 if let Some(ip) = prev {
@@ -1376,7 +1420,9 @@ impl Lines3<'_> {
                     // between them), and to the line in front where that piece does not
                     // reach.
                     let first = items.len();
-                    let (strip, ends) = strip.expect("a strip before every line but the first");
+                    let (strip, ends, strip_box) =
+                        strip.expect("a strip before every line but the first");
+                    items.extend_extent(strip_box);
                     let mut start = 0;
                     for ((&c, &(end, pt)), &b) in sec_curves.iter().zip(&ends).zip(&sec) {
                         let piece = &strip[start..end];
@@ -1384,9 +1430,9 @@ impl Lines3<'_> {
                         let before = items.len();
                         budget.record(before, (s, b, prim[t - 1], prim[t]), pt);
                         if before > first {
-                            items.push(piece, &[before - 1, ip], c);
+                            items.push_within(piece, &[before - 1, ip], c);
                         } else {
-                            items.push(piece, &[ip], c);
+                            items.push_within(piece, &[ip], c);
                         }
                     }
                     // The far line is joined to the near one, and beyond the near one's ends
@@ -1397,7 +1443,8 @@ impl Lines3<'_> {
                 prev = Some(items.len());
                 let c = self.curve(&mut items, p, prim[t]);
                 budget.record(items.len(), (p, prim[t], t0, t1), lt);
-                items.push(&pts, anchors, c);
+                items.extend_extent(line_box);
+                items.push_within(&pts, anchors, c);
             }
         };
         let all: Vec<usize> = (0..prim.len()).collect();
