@@ -460,6 +460,47 @@ impl Items {
         }
     }
 
+    /// The pieces of one strip, their points one after the other in `points`, piece `n`
+    /// ending at `ends[n]` there, of curve `curves[n]`: each anchored to the piece before
+    /// it (but the first) and to item `front`, as [`Items::push_within`] would push them
+    /// one by one, in one copy. The caller has given [`Items::extend_extent`] their box.
+    ///
+    /// # Panics
+    /// As [`Items::push`].
+    fn push_strip(&mut self, points: &[DVec2], ends: &[usize], front: usize, curves: &[usize]) {
+        assert_eq!(ends.len(), curves.len(), "one curve a piece");
+        assert!(
+            curves.iter().all(|&c| c < self.curves.len()),
+            "no such curve"
+        );
+        let first = self.meta.len();
+        let index = |x: usize| {
+            u32::try_from(x)
+                .ok()
+                .filter(|&x| x != NO_ANCHOR)
+                .expect("anchor index below u32::MAX")
+        };
+        let front = index(front);
+        // The last piece's anchor is the one before it: checked once for all.
+        index((first + ends.len()).saturating_sub(1));
+        let base = self.points.len();
+        self.points.extend_from_slice(points);
+        self.meta
+            .extend(ends.iter().zip(curves).enumerate().map(|(n, (&end, &c))| {
+                let mut anchors = [NO_ANCHOR; MAX_ITEM_ANCHORS];
+                if n == 0 {
+                    anchors[0] = front;
+                } else {
+                    (anchors[0], anchors[1]) = ((first + n - 1) as u32, front);
+                }
+                Meta {
+                    end: base + end,
+                    anchors,
+                    curve: c as u32,
+                }
+            }));
+    }
+
     /// [`Items::push`] of points whose box the caller has given [`Items::extend_extent`]
     /// already.
     fn push_within(&mut self, points: &[DVec2], anchors: &[usize], curve: usize) {
@@ -1055,9 +1096,7 @@ pub const SCENE_LINE_EVALS: usize = 16_384;
 struct Budget {
     shares: Shares,
     /// Evaluations made so far, and the error and extent found by the jobs kept.
-    evals: usize,
-    dev: f64,
-    beyond: Option<(f64, f64)>,
+    found: Traced,
     /// The jobs that spent their first share: item, job, what the first pass found.
     spent: Vec<(usize, Job, Traced)>,
 }
@@ -1093,6 +1132,12 @@ impl Shares {
         }
     }
 
+    /// Whether `job`, traced as `t`, spent its first share (see [`Budget`]).
+    #[inline]
+    fn spent(&self, job: &Job, t: &Traced) -> bool {
+        t.evals >= self.probe(job)
+    }
+
     /// The first share of a job of `n` intervals.
     fn of(&self, n: usize) -> usize {
         let share = (self.total as f64 * n as f64 / self.intervals as f64) as usize;
@@ -1103,16 +1148,30 @@ impl Shares {
 impl Budget {
     /// Counts one job of the first pass, traced as item `item`.
     fn record(&mut self, item: usize, job: Job, t: Traced) {
-        if t.evals >= self.shares.probe(&job) {
-            self.evals += t.evals;
-            self.spent.push((item, job, t));
+        if self.shares.spent(&job, &t) {
+            self.spend(item, job, t);
         } else {
-            self.take(&t);
+            self.found.join(&t);
         }
     }
 
-    /// Adds a job's evaluations, error and extent.
-    fn take(&mut self, t: &Traced) {
+    /// Counts a job of the first pass that spent its share, traced as item `item`.
+    fn spend(&mut self, item: usize, job: Job, t: Traced) {
+        self.found.evals += t.evals;
+        self.spent.push((item, job, t));
+    }
+}
+
+impl Traced {
+    /// Nothing traced.
+    const NONE: Traced = Traced {
+        evals: 0,
+        dev: 0.0,
+        beyond: None,
+    };
+
+    /// Adds another job's evaluations, error and extent: in any order, the same.
+    fn join(&mut self, t: &Traced) {
         self.evals += t.evals;
         self.dev = self.dev.max(t.dev);
         if let Some((lo, hi)) = t.beyond {
@@ -1259,9 +1318,7 @@ impl Lines3<'_> {
     fn budget(&self, lattice_lines: usize, intervals: usize) -> Budget {
         Budget {
             shares: Shares::new(SCENE_LINE_EVALS * lattice_lines, intervals.max(1)),
-            evals: 0,
-            dev: 0.0,
-            beyond: None,
+            found: Traced::NONE,
             spent: Vec::new(),
         }
     }
@@ -1272,7 +1329,7 @@ impl Lines3<'_> {
     fn settle(&self, mut b: Budget, items: &mut Items) -> Traced {
         use rayon::prelude::*;
         if !b.spent.is_empty() {
-            let left = b.shares.total.saturating_sub(b.evals);
+            let left = b.shares.total.saturating_sub(b.found.evals);
             let share = (left / b.spent.len()).min(grid::LINE_EVALS);
             let spent = std::mem::take(&mut b.spent);
             let shares = b.shares;
@@ -1290,18 +1347,14 @@ impl Lines3<'_> {
                 .collect();
             let mut replaced = Vec::new();
             for (item, pts, t) in again {
-                b.take(&t);
+                b.found.join(&t);
                 if let Some(pts) = pts {
                     replaced.push((item, pts));
                 }
             }
             items.replace_points(replaced);
         }
-        Traced {
-            evals: b.evals,
-            dev: b.dev,
-            beyond: b.beyond,
-        }
+        b.found
     }
 
     /// Adds line `k` of family `f` to `items` as a curve; returns its number.
@@ -1371,7 +1424,17 @@ impl Lines3<'_> {
         // than per piece.
         // With the box of their points, found here on the tracing threads rather than
         // by the layout, which is the one thread of this stage that others wait for.
-        type Strip = (Vec<DVec2>, Vec<(usize, Traced)>, [f64; 4]);
+        // A strip comes as its points, where each piece ends among them, what its pieces
+        // that kept within their share found together, and those that spent it (by
+        // place in the strip): the layout then copies the strip in one piece, and counts
+        // only the pieces that spent their share one by one.
+        type Strip = (
+            Vec<DVec2>,
+            Vec<usize>,
+            Traced,
+            Vec<(usize, Traced)>,
+            [f64; 4],
+        );
         type LineAndStrip = ((Vec<DVec2>, Traced, [f64; 4]), Option<Strip>);
         let box_of = |pts: &[DVec2]| {
             pts.iter().fold(Projection::EMPTY_EXTENT, |e, &p| {
@@ -1387,16 +1450,22 @@ impl Lines3<'_> {
             let strip = (t > 0).then(|| {
                 let (kp, k) = (prim[t - 1], prim[t]);
                 let (mut pts, mut ends) = (Vec::new(), Vec::with_capacity(sec.len()));
+                let (mut kept, mut spent) = (Traced::NONE, Vec::new());
                 let mut one = Vec::new();
-                for &b in &sec {
+                for (n, &b) in sec.iter().enumerate() {
                     one.clear();
                     let job = (s, b, kp, k);
                     let traced = self.trace_into(job, shares.probe(&job), &mut one);
                     pts.extend_from_slice(&one);
-                    ends.push((pts.len(), traced));
+                    ends.push(pts.len());
+                    if shares.spent(&job, &traced) {
+                        spent.push((n, traced));
+                    } else {
+                        kept.join(&traced);
+                    }
                 }
                 let b = box_of(&pts);
-                (pts, ends, b)
+                (pts, ends, kept, spent, b)
             });
             (line, strip)
         };
@@ -1420,21 +1489,14 @@ impl Lines3<'_> {
                     // between them), and to the line in front where that piece does not
                     // reach.
                     let first = items.len();
-                    let (strip, ends, strip_box) =
+                    let (strip, ends, kept, spent, strip_box) =
                         strip.expect("a strip before every line but the first");
-                    items.extend_extent(strip_box);
-                    let mut start = 0;
-                    for ((&c, &(end, pt)), &b) in sec_curves.iter().zip(&ends).zip(&sec) {
-                        let piece = &strip[start..end];
-                        start = end;
-                        let before = items.len();
-                        budget.record(before, (s, b, prim[t - 1], prim[t]), pt);
-                        if before > first {
-                            items.push_within(piece, &[before - 1, ip], c);
-                        } else {
-                            items.push_within(piece, &[ip], c);
-                        }
+                    budget.found.join(&kept);
+                    for (n, pt) in spent {
+                        budget.spend(first + n, (s, sec[n], prim[t - 1], prim[t]), pt);
                     }
+                    items.extend_extent(strip_box);
+                    items.push_strip(&strip, &ends, ip, &sec_curves);
                     // The far line is joined to the near one, and beyond the near one's ends
                     // to the strip's edge pieces.
                     edges = [ip, first, items.len() - 1];
@@ -2501,6 +2563,40 @@ mod tests {
                 Projection::extend_extent(e, p)
             });
             prop_assert_eq!(items.extent, Some(all));
+        }
+
+        /// A strip pushed at once is the items its pieces make pushed one by one.
+        #[test]
+        fn a_strip_pushed_at_once_is_its_pieces_one_by_one(
+            before in 0usize..4,
+            lens in prop::collection::vec(0usize..4, 1..12),
+        ) {
+            let mut one_by_one = Items::new();
+            let c0 = one_by_one.add_curve(true, Family::Z, 0, 0.0);
+            let c1 = one_by_one.add_curve(true, Family::Z, 1, 1.0);
+            for _ in 0..before {
+                one_by_one.push(&[DVec2::ZERO, DVec2::ONE], &[], c0);
+            }
+            let mut at_once = one_by_one.clone();
+            let curves: Vec<usize> = (0..lens.len()).map(|n| [c0, c1][n % 2]).collect();
+            let (mut points, mut ends) = (Vec::new(), Vec::new());
+            let front = before.saturating_sub(1);
+            let first = one_by_one.len();
+            for (n, &len) in lens.iter().enumerate() {
+                let piece: Vec<DVec2> = (0..len).map(|k| DVec2::new(n as f64, k as f64)).collect();
+                points.extend_from_slice(&piece);
+                ends.push(points.len());
+                if n == 0 {
+                    one_by_one.push(&piece, &[front], curves[n]);
+                } else {
+                    one_by_one.push(&piece, &[first + n - 1, front], curves[n]);
+                }
+            }
+            at_once.extend_extent(points.iter().fold(Projection::EMPTY_EXTENT, |e, &p| {
+                Projection::extend_extent(e, p)
+            }));
+            at_once.push_strip(&points, &ends, front, &curves);
+            prop_assert_eq!(at_once, one_by_one);
         }
     }
 
