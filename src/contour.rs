@@ -235,7 +235,7 @@ impl<'a> Facing<'a> {
             .par_iter_mut()
             .zip(reach)
             .for_each(|(p, &r)| self.fix_path(p, r, follow));
-        paths.retain(|p| p.points.len() >= 2 && crate::scene::length(&p.points) >= min_len);
+        paths.retain(|p| p.points.len() >= 2 && crate::scene::reaches(&p.points, min_len));
     }
 
     fn fix_path(&self, path: &mut Path, reach: [f64; 2], tol: f64) {

@@ -1668,6 +1668,14 @@ pub type Seen = (Vec<Path>, Vec<[f64; 2]>, Stats);
 /// [`fix_fold_ends`]; a hidden stretch is shallow up to `shallow` mm deep (see
 /// [`shallow_depth`]).
 pub fn remove_hidden_with(items: &Items, tolerance: f64, shallow: f64, want_hidden: bool) -> Seen {
+    let (paths, reach, mut stats) = seen(items, tolerance, shallow, want_hidden);
+    (stats.segments_drawn, stats.drawn_length) = drawn(&paths);
+    (paths, reach, stats)
+}
+
+/// [`remove_hidden_with`] without the drawn segments and length, for a caller that
+/// moves the ends of the paths first.
+fn seen(items: &Items, tolerance: f64, shallow: f64, want_hidden: bool) -> Seen {
     let mut out = Collector::new(items);
     let mut stats = Stats::default();
     let settings = (tolerance, shallow, want_hidden, false);
@@ -1685,7 +1693,6 @@ pub fn remove_hidden_with(items: &Items, tolerance: f64, shallow: f64, want_hidd
     );
     stats.segments_in = items.segments();
     let (paths, reach) = out.finish(tolerance);
-    (stats.segments_drawn, stats.drawn_length) = drawn(&paths);
     (paths, reach, stats)
 }
 
@@ -2303,10 +2310,12 @@ struct Collector {
 
 impl Collector {
     fn new(items: &Items) -> Collector {
+        // Per curve, not per item: the items of a curve share its line.
         let lines = items
+            .curves
             .iter()
-            .filter(|i| i.draw)
-            .map(|i| i.line + 1)
+            .filter(|c| c.draw)
+            .map(|c| c.line + 1)
             .max()
             .unwrap_or(0);
         Collector {
@@ -2386,7 +2395,7 @@ impl Collector {
         let (mut paths, mut reach) = (self.paths, self.reach);
         let keep: Vec<bool> = paths
             .iter()
-            .map(|p| length(&p.points) >= tolerance)
+            .map(|p| reaches(&p.points, tolerance))
             .collect();
         let mut kept = keep.iter();
         reach.retain(|_| *kept.next().expect("one a path"));
@@ -2499,6 +2508,24 @@ pub fn length(points: &[DVec2]) -> f64 {
     points.windows(2).map(|w| w[0].distance(w[1])).sum()
 }
 
+/// Whether the polyline of finite `points` is at least `len` long: `length(points) >=
+/// len`, stopping at the first segment that gets it there (the sum of lengths never
+/// shrinks as it goes), as most paths of a drawing do at their first.
+pub fn reaches(points: &[DVec2], len: f64) -> bool {
+    debug_assert!(
+        points.iter().all(|p| p.is_finite()),
+        "a polyline of finite points"
+    );
+    let mut sum = -0.0;
+    for w in points.windows(2) {
+        sum += w[0].distance(w[1]);
+        if sum >= len {
+            return true;
+        }
+    }
+    sum >= len
+}
+
 /// The whole pipeline: samples, projects, removes hidden lines.
 pub fn plot(scene: &Scene) -> Result<Drawing> {
     plot_with_stats(scene).map(|(d, _)| d)
@@ -2511,10 +2538,9 @@ pub fn plot_with_stats(scene: &Scene) -> Result<(Drawing, Stats)> {
     let t1 = std::time::Instant::now();
     let shallow = shallow_depth(scene, &prepared);
     let (mut paths, reach, mut stats) =
-        remove_hidden_with(&prepared.items, scene.tolerance, shallow, scene.want_hidden);
-    if fix_fold_ends(scene, &prepared, &mut paths, &reach) {
-        (stats.segments_drawn, stats.drawn_length) = drawn(&paths);
-    }
+        seen(&prepared.items, scene.tolerance, shallow, scene.want_hidden);
+    fix_fold_ends(scene, &prepared, &mut paths, &reach);
+    (stats.segments_drawn, stats.drawn_length) = drawn(&paths);
     stats.sample_seconds = (t1 - t0).as_secs_f64();
     stats.hidden_seconds = t1.elapsed().as_secs_f64();
     stats.evaluations = prepared.evaluations;
@@ -2563,6 +2589,16 @@ mod tests {
                 Projection::extend_extent(e, p)
             });
             prop_assert_eq!(items.extent, Some(all));
+        }
+
+        /// `reaches` decides as the whole length does, however short the segments.
+        #[test]
+        fn a_polyline_reaches_a_length_as_its_whole_length_does(
+            pts in prop::collection::vec((-1e-2f64..1e-2, -1e-2f64..1e-2), 0..12),
+            len in prop::sample::select(vec![0.0, 1e-9, 1e-3, 1e-2, 0.05, 1.0]),
+        ) {
+            let pts: Vec<DVec2> = pts.iter().map(|&(x, y)| DVec2::new(x, y)).collect();
+            prop_assert_eq!(reaches(&pts, len), length(&pts) >= len);
         }
 
         /// A strip pushed at once is the items its pieces make pushed one by one.
