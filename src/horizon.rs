@@ -1850,13 +1850,34 @@ impl<'a> Anchor<'a> {
                 }
                 continue;
             }
-            if run.last() != Some(p) {
+            // Repeats dropped, and so is a point at the page X of the one before (a step
+            // too short for page X to tell its ends apart, where a traced curve is
+            // steepest): a step of no width covers nothing, and kept it would leave the
+            // whole line joining no strip.
+            if run.last().is_none_or(|l| l.x != p.x) {
                 run.push(*p);
             }
         }
         let mut pts: Vec<DVec2> = Vec::with_capacity(line.len());
         for run in runs.iter().filter(|r| r.len() >= 2) {
-            if let Some(last) = pts.last() {
+            let mut run = &run[..];
+            if let Some(&last) = pts.last() {
+                // The break needs a page X strictly between the runs. Two runs that meet
+                // at one page X across it, or an ulp apart (a curve traced to either side
+                // of a pole, so closely that both ends round to about the same X), have
+                // none: the second starts after its first segment, or the whole line
+                // would join no strip at all, and the surface between it and its
+                // neighbours would be left out of the silhouette.
+                let between = |a: f64, b: f64| {
+                    let m = 0.5 * (a + b);
+                    (a < m && m < b) || (b < m && m < a)
+                };
+                while run.len() >= 2 && !between(last.x, run[0].x) {
+                    run = &run[1..];
+                }
+                if run.len() < 2 {
+                    continue;
+                }
                 pts.push(DVec2::new(0.5 * (last.x + run[0].x), f64::NAN));
             }
             pts.extend_from_slice(run);
@@ -2998,5 +3019,94 @@ mod one_side {
             let (same, _) = both_ways(&h, slant, want_hidden);
             prop_assert!(same);
         }
+    }
+}
+
+#[cfg(test)]
+mod anchor_breaks {
+    use super::*;
+
+    fn pts(a: &[(f64, f64)]) -> Vec<DVec2> {
+        a.iter().map(|&(x, y)| DVec2::new(x, y)).collect()
+    }
+
+    fn made(line: &[DVec2]) -> Option<Vec<(f64, f64)>> {
+        Anchor::new(line).map(|a| a.pts.iter().map(|p| (p.x, p.y)).collect())
+    }
+
+    /// Two runs that meet at one page X across a break: the second starts after its first
+    /// segment, with the break between.
+    #[test]
+    fn runs_meeting_at_a_break_make_an_anchor() {
+        let n = f64::NAN;
+        let line = pts(&[
+            (0.0, 0.0),
+            (1.0, 1.0),
+            (2.0, 2.0),
+            (n, n),
+            (2.0, 9.0),
+            (3.0, 6.0),
+            (4.0, 7.0),
+        ]);
+        let a = made(&line).expect("an anchor");
+        assert_eq!(a[..3], [(0.0, 0.0), (1.0, 1.0), (2.0, 2.0)]);
+        assert!(a[3].0 == 2.5 && a[3].1.is_nan(), "the break: {a:?}");
+        assert_eq!(a[4..], [(3.0, 6.0), (4.0, 7.0)]);
+        // Right to left, the same reversed.
+        let back: Vec<DVec2> = line.iter().rev().copied().collect();
+        assert!(made(&back).is_some());
+    }
+
+    /// Runs an ulp apart have no page X between them for the break.
+    #[test]
+    fn runs_an_ulp_apart_make_an_anchor() {
+        let n = f64::NAN;
+        let x: f64 = 139.772_413_359_521_66;
+        let next = f64::from_bits(x.to_bits() + 1);
+        let line = pts(&[
+            (100.0, 0.0),
+            (x, 57.0),
+            (n, n),
+            (next, 0.0),
+            (150.0, 1.0),
+            (160.0, 2.0),
+        ]);
+        let a = made(&line).expect("an anchor");
+        assert_eq!(a.len(), 5, "{a:?}");
+        assert!(a.windows(2).all(|w| w[1].0 > w[0].0));
+    }
+
+    /// A step of no width inside a run covers nothing: left out, the rest is the anchor.
+    #[test]
+    fn a_step_of_no_width_is_left_out() {
+        let line = pts(&[(0.0, 0.0), (1.0, 1.0), (1.0, 1.0 + 1e-13), (2.0, 3.0)]);
+        assert_eq!(made(&line), Some(vec![(0.0, 0.0), (1.0, 1.0), (2.0, 3.0)]));
+    }
+
+    /// A line that turns back is no function of page X: still no anchor.
+    #[test]
+    fn a_line_that_turns_back_makes_none() {
+        let n = f64::NAN;
+        assert_eq!(made(&pts(&[(0.0, 0.0), (2.0, 1.0), (1.0, 2.0)])), None);
+        assert_eq!(
+            made(&pts(&[
+                (0.0, 0.0),
+                (2.0, 1.0),
+                (n, n),
+                (1.0, 2.0),
+                (0.5, 3.0)
+            ])),
+            None
+        );
+        assert_eq!(
+            made(&pts(&[
+                (0.0, 0.0),
+                (2.0, 1.0),
+                (n, n),
+                (1.0, 2.0),
+                (3.0, 3.0)
+            ])),
+            None
+        );
     }
 }

@@ -2745,6 +2745,56 @@ mod tests {
         Scene::new(Expression::parse(expr).unwrap())
     }
 
+    /// Every line of a wireframe across a pole joins its strip: traced to either side of
+    /// the pole, or steeply, its points can share a page X, and such a line used to make
+    /// no anchor, which left the surface between it and its neighbours out of the
+    /// silhouette (at `sin(1/x)`, grid 300, the silhouette grew past 20 GB).
+    #[test]
+    fn lines_across_a_pole_join_their_strips() {
+        for (expr, grid) in [
+            ("ln(abs(x))", 20),
+            ("ln(abs(x))", 40),
+            ("1/(x*z)", 40),
+            ("ln(abs(x*z))", 40),
+        ] {
+            let mut s = scene(expr);
+            s.grid = (grid, grid);
+            let p = prepare(&s).unwrap();
+            let mut named = vec![false; p.items.len()];
+            for item in p.items.iter() {
+                for &a in item.anchors {
+                    named[a as usize] = true;
+                }
+            }
+            // A line that is a function of page X, but for steps of no width: a segment
+            // of two finite points, and page X never turning back.
+            let a_function = |pts: &[DVec2]| {
+                let fin: Vec<f64> = pts.iter().filter(|p| p.is_finite()).map(|p| p.x).collect();
+                let segment = pts
+                    .windows(2)
+                    .any(|w| w[0].is_finite() && w[1].is_finite() && w[0].x != w[1].x);
+                segment
+                    && (fin.windows(2).all(|w| w[1] >= w[0])
+                        || fin.windows(2).all(|w| w[1] <= w[0]))
+            };
+            let unmade: Vec<usize> = (0..p.items.len())
+                .filter(|&i| named[i] && a_function(p.items.get(i).points))
+                .filter(|&i| Anchor::new(p.items.get(i).points).is_none())
+                .collect();
+            let functions = (0..p.items.len())
+                .filter(|&i| named[i] && a_function(p.items.get(i).points))
+                .count();
+            assert!(
+                functions > 100,
+                "{expr} at grid {grid}: {functions} lines to try"
+            );
+            assert!(
+                unmade.is_empty(),
+                "{expr} at grid {grid}: no anchor of items {unmade:?}"
+            );
+        }
+    }
+
     #[test]
     fn ends_are_carried_on_only_where_the_silhouette_is_resolved() {
         let depth = |expr: &str| {
