@@ -3083,30 +3083,19 @@ mod anchor_breaks {
         assert_eq!(made(&line), Some(vec![(0.0, 0.0), (1.0, 1.0), (2.0, 3.0)]));
     }
 
-    /// A line that turns back is no function of page X: still no anchor.
+    /// A line that turns back is no function of page X: still no anchor, with a break
+    /// before it turns or without.
     #[test]
     fn a_line_that_turns_back_makes_none() {
         let n = f64::NAN;
-        assert_eq!(made(&pts(&[(0.0, 0.0), (2.0, 1.0), (1.0, 2.0)])), None);
-        assert_eq!(
-            made(&pts(&[
-                (0.0, 0.0),
-                (2.0, 1.0),
-                (n, n),
-                (1.0, 2.0),
-                (0.5, 3.0)
-            ])),
-            None
-        );
-        assert_eq!(
-            made(&pts(&[
-                (0.0, 0.0),
-                (2.0, 1.0),
-                (n, n),
-                (1.0, 2.0),
-                (3.0, 3.0)
-            ])),
-            None
-        );
+        for tail in [
+            &[(1.0, 2.0)][..],
+            &[(n, n), (1.0, 2.0), (0.5, 3.0)],
+            &[(n, n), (1.0, 2.0), (3.0, 3.0)],
+        ] {
+            let mut line = vec![(0.0, 0.0), (2.0, 1.0)];
+            line.extend_from_slice(tail);
+            assert_eq!(made(&pts(&line)), None, "{line:?}");
+        }
     }
 }
