@@ -1472,11 +1472,17 @@ fn one_side_step(
     }
     let grown = if beyond_lo {
         let el = grow(tol, (r.lo1 - r.lo0) / w, pe.n, le.n);
-        debug_assert_eq!(el, grow_by(r, tol, pe.n, (le.n, he.n)).0);
+        debug_assert_eq!(
+            el.to_bits(),
+            grow_by(r, tol, pe.n, (le.n, he.n)).0.to_bits()
+        );
         nonpositive(u, v, lu - el - pu, lv - el - pv)
     } else {
         let eh = grow(tol, (r.hi1 - r.hi0) / w, pe.n, he.n);
-        debug_assert_eq!(eh, grow_by(r, tol, pe.n, (le.n, he.n)).1);
+        debug_assert_eq!(
+            eh.to_bits(),
+            grow_by(r, tol, pe.n, (le.n, he.n)).1.to_bits()
+        );
         nonpositive(u, v, pu - hu - eh, pv - hv - eh)
     };
     // The other bound's part of the general path's grown interval, where it is finite,
