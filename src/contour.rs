@@ -268,28 +268,27 @@ impl<'a> Facing<'a> {
     fn fix_tail(&self, path: &mut Path, s: f64, (limit, tol): (f64, f64)) {
         let (family, at) = (path.family, path.at);
         let n = path.points.len();
-        let ts = |path: &Path, i: usize| self.param_of(path, i);
-        if n < 2 || ts(path, n - 1) == ts(path, n - 2) {
+        if n < 2 || self.param_of(path, n - 1) == self.param_of(path, n - 2) {
             return;
         }
-        let end = ts(path, n - 1);
+        let end = self.param_of(path, n - 1);
         let v_end = s * self.facing_at(family, at, end);
         if v_end.is_nan() {
             return;
         }
-        if v_end < -FACING_EPS && self.continues(family, at, ts(path, n - 2), end) {
+        if v_end < -FACING_EPS && self.continues(family, at, self.param_of(path, n - 2), end) {
             // Overshoot: walk back to the last point facing the right way, within reach.
             let mut i = n - 1;
             let mut walked = 0.0;
             while i > 0 && walked <= MAX_TRIM_MM {
                 walked += path.points[i].distance(path.points[i - 1]);
-                let v = s * self.facing_at(family, at, ts(path, i - 1));
+                let v = s * self.facing_at(family, at, self.param_of(path, i - 1));
                 if v.is_nan() {
                     return;
                 }
                 i -= 1;
                 if v > 0.0 {
-                    let (t_i, t_next) = (ts(path, i), ts(path, i + 1));
+                    let (t_i, t_next) = (self.param_of(path, i), self.param_of(path, i + 1));
                     let t = self.zero(family, at, s, t_i, t_next);
                     let mut q = self.page(family, at, t);
                     if !self.on_page(q) {

@@ -1120,28 +1120,8 @@ impl Horizon {
                         }
                         bands.push(old);
                     } else {
-                        // One band. Bounds equal within rounding all over [u, v] keep the
-                        // oldest segment, whatever the order rounding gave them here, so
-                        // the next slab, where it may be the other way round, makes the
-                        // same choice and the two can merge. (Only all over: where they
-                        // part by more, the union must keep the outer one.)
-                        let older = |a: Src, b: Src| inputs.id(a) < inputs.id(b);
-                        let replace_lo = if le.same(&lo.2) {
-                            older(old.lo, lo.0)
-                        } else {
-                            lm < lo.1
-                        };
-                        if replace_lo {
-                            lo = (old.lo, lm, le);
-                        }
-                        let replace_hi = if he.same(&hi.2) {
-                            older(old.hi, hi.0)
-                        } else {
-                            hm > hi.1
-                        };
-                        if replace_hi {
-                            hi = (old.hi, hm, he);
-                        }
+                        // One band.
+                        (lo, hi) = united((lo, hi), old, (lm, le, hm, he), &inputs);
                     }
                 }
                 if !placed {
@@ -1402,8 +1382,8 @@ fn visible_in(
 
 #[cfg(test)]
 thread_local! {
-    /// Tests turn [`one_side_step`] off to hold it to the general path, and count the
-    /// steps it takes.
+    /// Tests turn [`one_side_step`] off to hold it to the general path, and count how
+    /// often it is tried.
     static ONE_SIDE: std::cell::Cell<(bool, usize)> = const { std::cell::Cell::new((true, 0)) };
 }
 
@@ -1424,8 +1404,9 @@ fn one_side_on() -> bool {
 /// a line segment `(u, v, pu, pv)` that lies beyond one bound or on it at both ends
 /// (bounds `(lu, lv, hu, hv)` over `[u, v]`), segment `j` of the line, with its anchor's
 /// segment `k` inside the band (values `(qu, qv)`): what kind of seen stretch the line
-/// is there (a significant one, all of `[u, v]`), and the one band the step makes, exactly as the general path of
-/// [`Horizon::merge_monotone`] decides them — or `None` where that path might decide
+/// is there (a significant one, all of `[u, v]`), and the one band the step makes,
+/// exactly as the general path of [`Horizon::merge_monotone`] decides them (the union by
+/// [`united`]) — or `None` where that path might decide
 /// anything else (a crossing to split at, a tie, a stretch hidden or deep, two bands), to
 /// leave the step to it. Such steps, a line that starts or ends on the silhouette and
 /// leaves it, are a third of the steps of a dense wireframe.
@@ -1506,7 +1487,7 @@ fn one_side_step(
     let (pm, qm) = (seg_at(inp.line, j, m), seg_at(inp.anchor, k, m));
     let on_line = (Src::Line(j as u32), pm, pe);
     let on_anchor = (Src::Anchor(k as u32), qm, qe);
-    let (mut lo, mut hi) = if qm < pm || qe.same(&pe) {
+    let (lo, hi) = if qm < pm || qe.same(&pe) {
         (on_anchor, on_line)
     } else {
         (on_line, on_anchor)
@@ -1515,23 +1496,45 @@ fn one_side_step(
     if hm < lo.1 - touch(he.n, lo.2.n) || lm > hi.1 + touch(le.n, hi.2.n) {
         return None;
     }
-    let old = old_band(0);
+    let (lo, hi) = united((lo, hi), old_band(0), (lm, le, hm, he), inp);
+    Some((kind, OutBand { lo: lo.0, hi: hi.0 }))
+}
+
+/// A bound of a band being assembled: its source, its value at the middle of the
+/// sub-interval, and its ends over the interval being merged.
+type Bound = (Src, f64, Ends);
+
+/// The bounds of the union of the new band `(lo, hi)` with band `old` of the slab, which
+/// overlaps it (values `lm`, `hm` at the middle, ends `le`, `he`): the outer bound of
+/// each side. Bounds equal within rounding all over the interval keep the oldest
+/// segment, whatever the order rounding gave them here, so the next slab, where it may
+/// be the other way round, makes the same choice and the two can merge. (Only all over:
+/// where they part by more, the union must keep the outer one.)
+#[inline]
+fn united(
+    (mut lo, mut hi): (Bound, Bound),
+    old: OutBand,
+    (lm, le, hm, he): (f64, Ends, f64, Ends),
+    inp: &Inputs,
+) -> (Bound, Bound) {
     let older = |a: Src, b: Src| inp.id(a) < inp.id(b);
-    if if le.same(&lo.2) {
+    let replace_lo = if le.same(&lo.2) {
         older(old.lo, lo.0)
     } else {
         lm < lo.1
-    } {
+    };
+    if replace_lo {
         lo = (old.lo, lm, le);
     }
-    if if he.same(&hi.2) {
+    let replace_hi = if he.same(&hi.2) {
         older(old.hi, hi.0)
     } else {
         hm > hi.1
-    } {
+    };
+    if replace_hi {
         hi = (old.hi, hm, he);
     }
-    Some((kind, OutBand { lo: lo.0, hi: hi.0 }))
+    (lo, hi)
 }
 
 /// Where the line segment `(u, v, pu, pv)` lies inside band `r` (bounds `(lu, lv, hu, hv)`

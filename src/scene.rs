@@ -322,6 +322,17 @@ struct Meta {
 /// An unused anchor slot of [`Meta`].
 const NO_ANCHOR: u32 = u32::MAX;
 
+/// Item index `x` as an anchor slot of [`Meta`].
+///
+/// # Panics
+/// If it is [`NO_ANCHOR`] or more.
+fn anchor_index(x: usize) -> u32 {
+    u32::try_from(x)
+        .ok()
+        .filter(|&x| x != NO_ANCHOR)
+        .expect("anchor index below u32::MAX")
+}
+
 /// What the items of one curve share (the z-pieces of one z-line across all strips).
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Curve {
@@ -444,45 +455,40 @@ impl Items {
     /// If it has more than [`MAX_ITEM_ANCHORS`] anchors, an anchor is `u32::MAX` or more,
     /// or the curve does not exist.
     pub fn push(&mut self, points: &[DVec2], anchors: &[usize], curve: usize) {
-        if let Some(e) = &mut self.extent {
-            *e = points
-                .iter()
-                .fold(*e, |e, &p| Projection::extend_extent(e, p));
-        }
-        self.push_within(points, anchors, curve);
+        self.push_boxed(points, anchors, curve, Projection::points_extent(points));
     }
 
-    /// Widens the box kept of the points by `e`, the box of points about to be pushed
-    /// with [`Items::push_within`].
+    /// Widens the box kept of the points by `e`, the box of points being pushed.
     fn extend_extent(&mut self, e: [f64; 4]) {
         if let Some(k) = &mut self.extent {
             *k = Projection::union_extent(*k, e);
         }
     }
 
-    /// The pieces of one strip, their points one after the other in `points`, piece `n`
-    /// ending at `ends[n]` there, of curve `curves[n]`: each anchored to the piece before
-    /// it (but the first) and to item `front`, as [`Items::push_within`] would push them
-    /// one by one, in one copy. The caller has given [`Items::extend_extent`] their box.
+    /// The pieces of one strip, their points one after the other in `points` (whose box
+    /// is `extent`), piece `n` ending at `ends[n]` there, of curve `curves[n]`: each
+    /// anchored to the piece before it (but the first) and to item `front`, as
+    /// [`Items::push`] would push them one by one, in one copy.
     ///
     /// # Panics
     /// As [`Items::push`].
-    fn push_strip(&mut self, points: &[DVec2], ends: &[usize], front: usize, curves: &[usize]) {
+    fn push_strip(
+        &mut self,
+        points: &[DVec2],
+        ends: &[usize],
+        (front, curves): (usize, &[usize]),
+        extent: [f64; 4],
+    ) {
         assert_eq!(ends.len(), curves.len(), "one curve a piece");
         assert!(
             curves.iter().all(|&c| c < self.curves.len()),
             "no such curve"
         );
         let first = self.meta.len();
-        let index = |x: usize| {
-            u32::try_from(x)
-                .ok()
-                .filter(|&x| x != NO_ANCHOR)
-                .expect("anchor index below u32::MAX")
-        };
-        let front = index(front);
+        let front = anchor_index(front);
         // The last piece's anchor is the one before it: checked once for all.
-        index((first + ends.len()).saturating_sub(1));
+        anchor_index((first + ends.len()).saturating_sub(1));
+        self.extend_extent(extent);
         let base = self.points.len();
         self.points.extend_from_slice(points);
         self.meta
@@ -501,9 +507,8 @@ impl Items {
             }));
     }
 
-    /// [`Items::push`] of points whose box the caller has given [`Items::extend_extent`]
-    /// already.
-    fn push_within(&mut self, points: &[DVec2], anchors: &[usize], curve: usize) {
+    /// [`Items::push`] of points whose box is `extent`, found already.
+    fn push_boxed(&mut self, points: &[DVec2], anchors: &[usize], curve: usize, extent: [f64; 4]) {
         assert!(
             anchors.len() <= MAX_ITEM_ANCHORS,
             "at most {MAX_ITEM_ANCHORS} anchors per item"
@@ -511,11 +516,9 @@ impl Items {
         assert!(curve < self.curves.len(), "no curve {curve}");
         let mut a = [NO_ANCHOR; MAX_ITEM_ANCHORS];
         for (slot, &x) in a.iter_mut().zip(anchors) {
-            *slot = u32::try_from(x)
-                .ok()
-                .filter(|&x| x != NO_ANCHOR)
-                .expect("anchor index below u32::MAX");
+            *slot = anchor_index(x);
         }
+        self.extend_extent(extent);
         self.points.extend_from_slice(points);
         self.meta.push(Meta {
             end: self.points.len(),
@@ -976,11 +979,7 @@ fn refit(items: &mut Items, proj: Projection, page: Page, margin: f64) -> Projec
         items
             .points
             .par_chunks(REFIT_CHUNK)
-            .map(|c| {
-                c.iter().fold(Projection::EMPTY_EXTENT, |e, &p| {
-                    Projection::extend_extent(e, p)
-                })
-            })
+            .map(Projection::points_extent)
             .reduce(|| Projection::EMPTY_EXTENT, Projection::union_extent)
     };
     debug_assert!(
@@ -1436,16 +1435,11 @@ impl Lines3<'_> {
             [f64; 4],
         );
         type LineAndStrip = ((Vec<DVec2>, Traced, [f64; 4]), Option<Strip>);
-        let box_of = |pts: &[DVec2]| {
-            pts.iter().fold(Projection::EMPTY_EXTENT, |e, &p| {
-                Projection::extend_extent(e, p)
-            })
-        };
         let shares = budget.shares;
         let trace_line_and_strip = |t: usize| -> LineAndStrip {
             let job = (p, prim[t], t0, t1);
             let (pts, traced) = self.trace(job, shares.probe(&job));
-            let b = box_of(&pts);
+            let b = Projection::points_extent(&pts);
             let line = (pts, traced, b);
             let strip = (t > 0).then(|| {
                 let (kp, k) = (prim[t - 1], prim[t]);
@@ -1464,7 +1458,7 @@ impl Lines3<'_> {
                         kept.join(&traced);
                     }
                 }
-                let b = box_of(&pts);
+                let b = Projection::points_extent(&pts);
                 (pts, ends, kept, spent, b)
             });
             (line, strip)
@@ -1495,8 +1489,7 @@ impl Lines3<'_> {
                     for (n, pt) in spent {
                         budget.spend(first + n, (s, sec[n], prim[t - 1], prim[t]), pt);
                     }
-                    items.extend_extent(strip_box);
-                    items.push_strip(&strip, &ends, ip, &sec_curves);
+                    items.push_strip(&strip, &ends, (ip, &sec_curves), strip_box);
                     // The far line is joined to the near one, and beyond the near one's ends
                     // to the strip's edge pieces.
                     edges = [ip, first, items.len() - 1];
@@ -1505,8 +1498,7 @@ impl Lines3<'_> {
                 prev = Some(items.len());
                 let c = self.curve(&mut items, p, prim[t]);
                 budget.record(items.len(), (p, prim[t], t0, t1), lt);
-                items.extend_extent(line_box);
-                items.push_within(&pts, anchors, c);
+                items.push_boxed(&pts, anchors, c, line_box);
             }
         };
         let all: Vec<usize> = (0..prim.len()).collect();
@@ -2628,10 +2620,8 @@ mod tests {
                     one_by_one.push(&piece, &[first + n - 1, front], curves[n]);
                 }
             }
-            at_once.extend_extent(points.iter().fold(Projection::EMPTY_EXTENT, |e, &p| {
-                Projection::extend_extent(e, p)
-            }));
-            at_once.push_strip(&points, &ends, front, &curves);
+            let extent = Projection::points_extent(&points);
+            at_once.push_strip(&points, &ends, (front, &curves), extent);
             prop_assert_eq!(at_once, one_by_one);
         }
     }

@@ -206,6 +206,14 @@ impl Projection {
         }
     }
 
+    /// The box of the finite page points `points`, as [`Projection::extend_extent`] grows
+    /// it from [`Projection::EMPTY_EXTENT`].
+    pub fn points_extent(points: &[DVec2]) -> [f64; 4] {
+        points
+            .iter()
+            .fold(Self::EMPTY_EXTENT, |e, &p| Self::extend_extent(e, p))
+    }
+
     /// Scales and centres the projection so that every given world point lands inside
     /// the page less its margins. Points with a NaN y are skipped.
     pub fn fit(
