@@ -305,6 +305,17 @@ impl PieceBuf {
         self.reach.clear();
     }
 
+    /// Drops the pieces from piece `first` on.
+    pub fn truncate(&mut self, first: usize) {
+        if let Some(&start) = self.starts.get(first) {
+            self.points.truncate(start);
+        }
+        self.starts.truncate(first);
+        self.kinds.truncate(first);
+        self.significant.truncate(first);
+        self.reach.truncate(first);
+    }
+
     /// The pieces, each at least two points.
     pub fn pieces(&self) -> impl Iterator<Item = &[DVec2]> + '_ {
         let ends = self
@@ -693,6 +704,27 @@ impl Horizon {
             count += 1;
         }
         let anchors = &list[..count];
+        // One segment that is not vertical, as most strip pieces of a wireframe are: one
+        // run, itself, in one direction or the other, as the loop below would make it.
+        if let [p, q] = *line {
+            if p.is_finite() && q.is_finite() && p.x != q.x {
+                if p.x < q.x {
+                    self.merge_monotone(line, anchors, out, hidden);
+                } else {
+                    let before = out.starts.len();
+                    let hidden_before = hidden.as_ref().map_or(0, |h| h.starts.len());
+                    self.merge_monotone(&[q, p], anchors, out, hidden.as_deref_mut());
+                    out.reverse_from(before);
+                    out.run_reach.reverse();
+                    if let Some(h) = hidden {
+                        h.reverse_from(hidden_before);
+                    }
+                }
+                out.line_reach = out.run_reach;
+                self.peak = self.peak.max(self.breakpoints());
+                return;
+            }
+        }
         let mut pts = std::mem::take(&mut self.scratch.line);
         let mut rev = std::mem::take(&mut self.scratch.rev);
         let first_of_call = out.starts.len();
@@ -846,6 +878,11 @@ impl Horizon {
         let mut group_end = f64::NEG_INFINITY; // end of the slab (or gap) being read
         let mut in_gap = true;
         let mut epoch = 0u64;
+        // The values at the end of the last step of the line's segment and of the one
+        // band's bounds, keyed by what they are a function of: the next step starts
+        // there, and interpolating again would give the same bits.
+        let mut line_at = (usize::MAX, f64::NAN, 0.0);
+        let mut band_at = (u64::MAX, f64::NAN, 0.0, 0.0);
 
         loop {
             if u >= b && (in_gap || u >= group_end) {
@@ -951,14 +988,25 @@ impl Horizon {
                 continue;
             }
 
-            let pu = seg_at(line, j, u);
+            let pu = if line_at.0 == j && line_at.1 == u {
+                line_at.2
+            } else {
+                seg_at(line, j, u)
+            };
             let pv = seg_at(line, j, v);
+            line_at = (j, v, pv);
             // The common cases in a dense wireframe, with one band and no hidden runs
             // wanted: the line (and its anchor) inside the band — nothing is visible and
             // nothing changes — or the line wholly beyond one bound with its anchor inside:
             // all of it is visible and it becomes that bound.
             if let ([r], None) = (group.as_slice(), hidden_pieces.as_ref()) {
-                let (lu, lv, hu, hv) = (r.lo(u), r.lo(v), r.hi(u), r.hi(v));
+                let (lu, hu) = if band_at.0 == epoch && band_at.1 == u {
+                    (band_at.2, band_at.3)
+                } else {
+                    (r.lo(u), r.hi(u))
+                };
+                let (lv, hv) = (r.lo(v), r.hi(v));
+                band_at = (epoch, v, lv, hv);
                 let within = |a: f64, b: f64| lu <= a && a <= hu && lv <= b && b <= hv;
                 // Without an anchor the line covers only itself: inside the band that
                 // changes nothing, beyond it it is a band of its own (the general path).
@@ -1015,9 +1063,13 @@ impl Horizon {
                         (j, k),
                         (tol, depth),
                     );
-                    if let Some((kind, band)) = step {
+                    if let Some((kind, lo, hi)) = step {
                         pieces.add(at_u, at_v, true, !v_is_vertex, kind);
-                        emit.push(u, v, &[band], &inp, left);
+                        // The bounds' ends are their values at u and v, as `Lin::at`
+                        // gives them: the one band is written as resolved already.
+                        let (lo_lin, hi_lin) = (inp.lin(lo.0), inp.lin(hi.0));
+                        let ends = (lo.2.u, hi.2.u, lo.2.v, hi.2.v);
+                        emit.push_one((u, v), (lo_lin, hi_lin), ends, epoch, left);
                         u = v;
                         continue;
                     }
@@ -1404,9 +1456,10 @@ fn one_side_on() -> bool {
 /// a line segment `(u, v, pu, pv)` that lies beyond one bound or on it at both ends
 /// (bounds `(lu, lv, hu, hv)` over `[u, v]`), segment `j` of the line, with its anchor's
 /// segment `k` inside the band (values `(qu, qv)`): what kind of seen stretch the line
-/// is there (a significant one, all of `[u, v]`), and the one band the step makes,
-/// exactly as the general path of [`Horizon::merge_monotone`] decides them (the union by
-/// [`united`]) — or `None` where that path might decide
+/// is there (a significant one, all of `[u, v]`), and the bounds of the one band the
+/// step makes, their ends those the step was given, exactly as the general path of
+/// [`Horizon::merge_monotone`] decides them (the union by [`united`]) — or `None` where
+/// that path might decide
 /// anything else (a crossing to split at, a tie, a stretch hidden or deep, two bands), to
 /// leave the step to it. Such steps, a line that starts or ends on the silhouette and
 /// leaves it, are a third of the steps of a dense wireframe.
@@ -1418,7 +1471,7 @@ fn one_side_step(
     (qu, qv): (f64, f64),
     (j, k): (usize, usize),
     (tol, depth): (f64, f64),
-) -> Option<(Kind, OutBand)> {
+) -> Option<(Kind, Bound, Bound)> {
     // Nothing crosses anything (the general path splits only where the signs change).
     let changes = |du: f64, dv: f64| (du < 0.0 && dv > 0.0) || (du > 0.0 && dv < 0.0);
     if changes(pu - lu, pv - lv)
@@ -1497,7 +1550,7 @@ fn one_side_step(
         return None;
     }
     let (lo, hi) = united((lo, hi), old_band(0), (lm, le, hm, he), inp);
-    Some((kind, OutBand { lo: lo.0, hi: hi.0 }))
+    Some((kind, lo, hi))
 }
 
 /// A bound of a band being assembled: its source, its value at the middle of the
@@ -2322,6 +2375,35 @@ mod tests {
     }
 
     #[test]
+    fn truncating_a_piece_buffer_drops_the_pieces_from_there_on() {
+        // Four pieces as an engine writes them, from two calls: a line, then one that
+        // crosses it twice (underside, seen, underside).
+        let mut h = Horizon::new(0.0);
+        let mut buf = PieceBuf::default();
+        h.process_into(&pl(&[(0.0, 0.0), (1.0, 0.0)]), &[], &mut buf, None);
+        let one = buf.clone();
+        h.process_into(
+            &pl(&[(0.0, 2.0), (0.5, -2.0), (1.0, 2.0)]),
+            &[],
+            &mut buf,
+            None,
+        );
+        assert_eq!(buf.starts.len(), 4, "{buf:?}");
+        let mut cut = buf.clone();
+        cut.truncate(4);
+        assert_eq!(cut, buf, "nothing to drop");
+        cut.truncate(1);
+        let pieces: Vec<&[DVec2]> = cut.pieces().collect();
+        assert_eq!(pieces, one.pieces().collect::<Vec<_>>());
+        assert_eq!(
+            (cut.kinds.len(), cut.significant.len(), cut.reach.len()),
+            (1, 1, 1)
+        );
+        cut.truncate(0);
+        assert!(cut.points.is_empty() && cut.pieces().next().is_none());
+    }
+
+    #[test]
     fn right_to_left_lines_keep_their_direction() {
         let mut h = band_0_2();
         assert_pieces!(
@@ -2924,6 +3006,18 @@ mod one_side {
     /// piece drawn and the silhouette at the end, segment numbers counted from the
     /// engine's first.
     fn wireframe(h: &[Vec<f64>], slant: f64, want_hidden: bool) -> (Vec<PieceBuf>, Vec<Rec>) {
+        wireframe_with(h, slant, want_hidden, false)
+    }
+
+    /// [`wireframe`], the strip pieces given with their first point twice if `doubled`:
+    /// the same line once repeats are dropped, but shown to the engine's general loop
+    /// instead of its single-segment path.
+    fn wireframe_with(
+        h: &[Vec<f64>],
+        slant: f64,
+        want_hidden: bool,
+        doubled: bool,
+    ) -> (Vec<PieceBuf>, Vec<Rec>) {
         let mut e = Horizon::new(DEFAULT_TOLERANCE_MM);
         let base = e.next_id;
         let row = |j: usize| -> Vec<DVec2> {
@@ -2953,7 +3047,15 @@ mod one_side {
                     anchors.extend(made[i - 1].as_ref());
                 }
                 anchors.extend(near.as_ref());
-                run(&mut e, &pieces[i], &anchors);
+                if doubled {
+                    run(
+                        &mut e,
+                        &[pieces[i][0], pieces[i][0], pieces[i][1]],
+                        &anchors,
+                    );
+                } else {
+                    run(&mut e, &pieces[i], &anchors);
+                }
             }
             let mut anchors: Vec<&Anchor> = near.iter().collect();
             anchors.extend(made[0].as_ref());
@@ -3027,6 +3129,29 @@ mod one_side {
                 .collect();
             let (same, _) = both_ways(&h, slant, want_hidden);
             prop_assert!(same);
+        }
+
+        /// The same wireframes: the single-segment path of [`Horizon::process_with`]
+        /// (strip pieces left to right, right to left, or upright) makes the pieces,
+        /// reaches and silhouette of the general loop, segment numbers and all.
+        #[test]
+        fn random_wireframes_are_the_same_through_the_general_loop(
+            rows in 2usize..8,
+            cols in 2usize..10,
+            coarse in any::<bool>(),
+            values in prop::collection::vec(-40i32..40, 80),
+            slant in prop::sample::select(vec![0.0, 0.25, 0.5, -0.5, 1.0, -3.0]),
+            want_hidden in any::<bool>(),
+        ) {
+            let h: Vec<Vec<f64>> = (0..rows)
+                .map(|j| (0..cols).map(|i| {
+                    let v = values[(j * cols + i) % values.len()];
+                    if coarse { (v / 10) as f64 } else { v as f64 * 0.137 }
+                }).collect())
+                .collect();
+            let single = wireframe_with(&h, slant, want_hidden, false);
+            let general = wireframe_with(&h, slant, want_hidden, true);
+            prop_assert_eq!(single, general);
         }
     }
 }

@@ -1949,9 +1949,7 @@ struct Side<'a> {
     want_hidden: bool,
     /// Whether the pieces of items not drawn are kept too.
     all: bool,
-    /// Buffers reused per part.
-    buf: PieceBuf,
-    hid_buf: PieceBuf,
+    /// A buffer reused per item, for its parts on this side of the cut.
     clipped: Vec<DVec2>,
 }
 
@@ -1993,8 +1991,6 @@ impl<'a> Side<'a> {
             cut,
             want_hidden,
             all,
-            buf: PieceBuf::default(),
-            hid_buf: PieceBuf::default(),
             clipped: Vec::new(),
         }
     }
@@ -2041,42 +2037,31 @@ impl<'a> Side<'a> {
         added: [bool; 2],
         out: &mut Batch,
     ) {
-        self.buf.clear();
-        self.hid_buf.clear();
+        // The engine appends to the batch itself: the pieces of one call are never joined
+        // to those before it, so no buffer of the part's own is needed, nor a copy.
+        let (vis, hid) = (out.vis.starts.len(), out.hid.starts.len());
         let want = self.want_hidden && item.draw;
         self.engine.process_with(
             pts,
             self.anchors.of(item),
-            &mut self.buf,
-            want.then_some(&mut self.hid_buf),
+            &mut out.vis,
+            want.then_some(&mut out.hid),
         );
         if !item.draw && !self.all {
+            out.vis.truncate(vis);
             return;
         }
-        let vis = append(&mut out.vis, &self.buf);
-        let hid = append(&mut out.hid, &self.hid_buf);
         let end = |p: Option<&DVec2>| p.copied().unwrap_or(DVec2::NAN);
         out.parts.push(Part {
             item: i as u32,
             ord: ord as u32,
-            vis,
-            hid,
-            line_reach: self.buf.line_reach,
+            vis: (vis, out.vis.starts.len()),
+            hid: (hid, out.hid.starts.len()),
+            line_reach: out.vis.line_reach,
             ends: [end(pts.first()), end(pts.last())],
             added,
         });
     }
-}
-
-/// Appends the pieces of `from` to `to`; returns the range of their indices there.
-fn append(to: &mut PieceBuf, from: &PieceBuf) -> (usize, usize) {
-    let (first, base) = (to.starts.len(), to.points.len());
-    to.points.extend_from_slice(&from.points);
-    to.starts.extend(from.starts.iter().map(|s| s + base));
-    to.kinds.extend_from_slice(&from.kinds);
-    to.significant.extend_from_slice(&from.significant);
-    to.reach.extend_from_slice(&from.reach);
-    (first, to.starts.len())
 }
 
 /// Cuts `points` (NaN points are breaks) at page X `c` into parts wholly on one side:
