@@ -159,10 +159,16 @@ pub struct AutoClip {
 /// diverging side is cut at the 2nd (98th) percentile of the samples widened by half the
 /// distance between those percentiles, or at the extreme sample if that is nearer.
 pub fn auto_clip(expr: &Expression, grid: &Grid) -> Option<AutoClip> {
-    let mut v: Vec<f64> = grid.ys.iter().copied().filter(|y| y.is_finite()).collect();
-    if v.len() < 8 {
+    // At least eight defined samples.
+    grid.ys.iter().filter(|y| y.is_finite()).nth(7)?;
+    // The climbs first: a side whose value settles diverges whatever the median, and
+    // only a side that may diverge needs the order statistics, which are the costly
+    // part for a smooth f (a selection over every sample).
+    let probes = [1.0, -1.0].map(|sign| probe(expr, grid, sign));
+    if probes.iter().all(Option::is_none) {
         return None;
     }
+    let mut v: Vec<f64> = grid.ys.iter().copied().filter(|y| y.is_finite()).collect();
     let Stats {
         q02,
         q50,
@@ -173,13 +179,12 @@ pub fn auto_clip(expr: &Expression, grid: &Grid) -> Option<AutoClip> {
     let spread = q98 - q02;
     let mut clip = Clip::NONE;
     let mut poles = Vec::new();
-    for top in [true, false] {
-        let sign = if top { 1.0 } else { -1.0 };
-        if let Some(at) = diverges(expr, grid, sign, sign * q50) {
+    for (sign, probe) in [1.0, -1.0].into_iter().zip(probes) {
+        if let Some(at) = probe.and_then(|p| p.diverges(sign * q50)) {
             poles.push(at);
             // Never above the extreme sample: refinement near the pole would find values
             // without bound.
-            if top {
+            if sign > 0.0 {
                 clip.hi = (q98 + 0.5 * spread).min(hi);
             } else {
                 clip.lo = (q02 - 0.5 * spread).max(lo);
@@ -286,15 +291,35 @@ fn first_greatest(grid: &Grid, sign: f64) -> (f64, (f64, f64)) {
     (best, at.unwrap_or((grid.xs[0], grid.zs[0])))
 }
 
-/// Probes the most extreme sample of `sign`·f for divergence (see [`auto_clip`]);
-/// returns where it was found.
-fn diverges(expr: &Expression, grid: &Grid, sign: f64, median: f64) -> Option<(f64, f64)> {
+/// What the climb from the most extreme sample of `sign`·f found (see [`auto_clip`]).
+#[derive(Debug, Clone, Copy)]
+struct Probe {
+    /// The extreme sample's value (of `sign`·f).
+    best: f64,
+    /// How much the value grew over the last ten halvings of the step.
+    growth: f64,
+    /// Where the climb ended.
+    at: (f64, f64),
+}
+
+impl Probe {
+    /// Where f diverges, if the growth is more than the distance from the extreme sample
+    /// to `median` (of `sign`·f); `None` also where that distance is not positive.
+    fn diverges(&self, median: f64) -> Option<(f64, f64)> {
+        let reach = self.best - median;
+        if reach.is_nan() || reach <= 0.0 {
+            return None;
+        }
+        (self.growth > reach).then_some(self.at)
+    }
+}
+
+/// Climbs from the most extreme sample of `sign`·f; `None` where the value settled (it
+/// grew by no more than a thousandth of itself over the last ten halvings) or the climb
+/// gave no verdict: no divergence there, whatever the median.
+fn probe(expr: &Expression, grid: &Grid, sign: f64) -> Option<Probe> {
     let (nx, nz) = (grid.nx(), grid.nz());
     let (best, at) = first_greatest(grid, sign);
-    let reach = best - median;
-    if reach.is_nan() || reach <= 0.0 {
-        return None;
-    }
     let f = |x: f64, z: f64| sign * expr.eval(x, z);
     let bounds = (grid.xs[0], grid.xs[nx - 1], grid.zs[0], grid.zs[nz - 1]);
     let h = (
@@ -303,7 +328,7 @@ fn diverges(expr: &Expression, grid: &Grid, sign: f64, median: f64) -> Option<(f
     );
     let (v20, v30, at) = climb(f, at, best, h, bounds)?;
     let growth = v30 - v20;
-    (growth > reach && growth > 1e-3 * v20.abs()).then_some(at)
+    (growth > 1e-3 * v20.abs()).then_some(Probe { best, growth, at })
 }
 
 /// Hill climb on `f` from `start` (value `v`): tries 8 neighbours around the current
