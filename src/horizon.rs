@@ -1075,113 +1075,22 @@ impl Horizon {
                     }
                 }
             }
-            let inputs = inputs();
-            // Split [u, v] where the line or the anchor crosses a bound or each other, so
-            // that the order of everything is fixed inside each sub-interval. Only where
-            // they are apart by more than rounding at both ends: a "crossing" of two
-            // copies of one segment is rounding, and would only cut the slab in two.
-            splits.clear();
-            // `na`, `nb`: the rounding scales of the two (see [`noise`]), looked at only
-            // when the sign changes.
-            let cross = |splits: &mut Vec<f64>, du: f64, dv: f64, na: f64, nb: f64| {
-                if (du < 0.0 && dv > 0.0) || (du > 0.0 && dv < 0.0) {
-                    let t = touch(na, nb);
-                    if du.abs() > t && dv.abs() > t {
-                        let x = crossing(u, v, du, dv);
-                        if x > u && x < v {
-                            splits.push(x);
-                        }
-                    }
-                }
-            };
-            // Everything here over [u, v], with its rounding scale.
-            let x_per_w = (if u.abs() > v.abs() { u.abs() } else { v.abs() }) / (v - u);
-            let pe = Ends::new(pu, pv, x_per_w);
-            let qe = if anchor_here {
-                Ends::new(seg_at(anchor, k, u), seg_at(anchor, k, v), x_per_w)
-            } else {
-                pe
-            };
-            ends.clear();
-            for r in group.iter() {
-                let (le, he) = (
-                    Ends::new(r.lo(u), r.lo(v), x_per_w),
-                    Ends::new(r.hi(u), r.hi(v), x_per_w),
-                );
-                ends.push((le, he));
-                for b in [le, he] {
-                    cross(splits, pu - b.u, pv - b.v, pe.n, b.n);
-                    if anchor_here {
-                        cross(splits, qe.u - b.u, qe.v - b.v, qe.n, b.n);
-                    }
-                }
-            }
-            if anchor_here {
-                cross(splits, pu - qe.u, pv - qe.v, pe.n, qe.n);
-            }
-            // What of the line is seen, against the bands grown by the tolerance or, where
-            // that is more, by rounding.
-            let v_is_vertex = v == line[j + 1].x;
-            visible_in(
-                (u, v, pu, pv, v_is_vertex),
-                group,
-                (tol, pe, ends),
+            general_step(
+                &inputs(),
+                (u, v, pu, pv),
+                (j, anchor_here.then_some(k)),
+                (tol, depth),
                 (&mut pieces, hidden_pieces.as_mut()),
-                hidden,
-                grown,
-                (deep, depth),
+                GeneralScratch {
+                    splits,
+                    ends,
+                    bands,
+                    hidden,
+                    grown,
+                    deep,
+                },
+                (emit, left),
             );
-
-            if splits.len() > 1 {
-                splits.sort_by(f64::total_cmp);
-                splits.dedup();
-            }
-            splits.push(v);
-
-            let mut s = u;
-            for &t in splits.iter() {
-                if t <= s {
-                    continue;
-                }
-                let m = 0.5 * (s + t);
-                let pm = seg_at(line, j, m);
-                // Each bound of the new band: its source, value at m, and over [u, v].
-                let mut lo = (Src::Line(j as u32), pm, pe);
-                let mut hi = lo;
-                if anchor_here {
-                    let qm = seg_at(anchor, k, m);
-                    // Equal within rounding: the anchor (the older segment) is the lower
-                    // bound, whichever side rounding put it on.
-                    if qm < pm || qe.same(&pe) {
-                        lo = (Src::Anchor(k as u32), qm, qe);
-                    } else {
-                        hi = (Src::Anchor(k as u32), qm, qe);
-                    }
-                }
-                bands.clear();
-                let mut placed = false;
-                for (r, (rec, &(le, he))) in group.iter().zip(ends.iter()).enumerate() {
-                    let (lm, hm) = (rec.lo(m), rec.hi(m));
-                    let old = old_band(r as u32);
-                    if hm < lo.1 - touch(he.n, lo.2.n) {
-                        bands.push(old);
-                    } else if lm > hi.1 + touch(le.n, hi.2.n) {
-                        if !placed {
-                            bands.push(OutBand { lo: lo.0, hi: hi.0 });
-                            placed = true;
-                        }
-                        bands.push(old);
-                    } else {
-                        // One band.
-                        (lo, hi) = united((lo, hi), old, (lm, le, hm, he), &inputs);
-                    }
-                }
-                if !placed {
-                    bands.push(OutBand { lo: lo.0, hi: hi.0 });
-                }
-                emit.push(s, t, bands, &inputs, left);
-                s = t;
-            }
             u = v;
         }
         emit.flush(left);
@@ -1328,6 +1237,149 @@ impl Horizon {
                 hi_id: ids + 2 * n as u64 + 1,
             });
         }
+    }
+}
+
+/// The buffers of [`general_step`], the engine's own.
+struct GeneralScratch<'a> {
+    splits: &'a mut Vec<f64>,
+    ends: &'a mut Vec<(Ends, Ends)>,
+    bands: &'a mut Vec<OutBand>,
+    hidden: &'a mut Vec<(f64, f64)>,
+    grown: &'a mut Vec<(f64, f64)>,
+    deep: &'a mut Vec<(f64, f64)>,
+}
+
+/// One step of the sweep of [`Horizon::merge_monotone`] by its general path: segment `j`
+/// of the line, `(u, v, pu, pv)`, against every band of the slab (`inp.group`), with
+/// segment `k` of the anchor if one is defined there. Kept out of the sweep's loop, which
+/// the common one-band steps take without it.
+#[inline(never)]
+fn general_step(
+    inputs: &Inputs,
+    (u, v, pu, pv): (f64, f64, f64, f64),
+    (j, anchor_k): (usize, Option<usize>),
+    (tol, depth): (f64, f64),
+    (pieces, hidden_pieces): (&mut Pieces, Option<&mut Pieces>),
+    sc: GeneralScratch,
+    (emit, left): (&mut Emitter, &mut Vec<Rec>),
+) {
+    let GeneralScratch {
+        splits,
+        ends,
+        bands,
+        hidden,
+        grown,
+        deep,
+    } = sc;
+    let (line, anchor, group) = (inputs.line, inputs.anchor, inputs.group);
+    let anchor_here = anchor_k.is_some();
+    let k = anchor_k.unwrap_or(0);
+    // Split [u, v] where the line or the anchor crosses a bound or each other, so
+    // that the order of everything is fixed inside each sub-interval. Only where
+    // they are apart by more than rounding at both ends: a "crossing" of two
+    // copies of one segment is rounding, and would only cut the slab in two.
+    splits.clear();
+    // `na`, `nb`: the rounding scales of the two (see [`noise`]), looked at only
+    // when the sign changes.
+    let cross = |splits: &mut Vec<f64>, du: f64, dv: f64, na: f64, nb: f64| {
+        if (du < 0.0 && dv > 0.0) || (du > 0.0 && dv < 0.0) {
+            let t = touch(na, nb);
+            if du.abs() > t && dv.abs() > t {
+                let x = crossing(u, v, du, dv);
+                if x > u && x < v {
+                    splits.push(x);
+                }
+            }
+        }
+    };
+    // Everything here over [u, v], with its rounding scale.
+    let x_per_w = (if u.abs() > v.abs() { u.abs() } else { v.abs() }) / (v - u);
+    let pe = Ends::new(pu, pv, x_per_w);
+    let qe = if anchor_here {
+        Ends::new(seg_at(anchor, k, u), seg_at(anchor, k, v), x_per_w)
+    } else {
+        pe
+    };
+    ends.clear();
+    for r in group.iter() {
+        let (le, he) = (
+            Ends::new(r.lo(u), r.lo(v), x_per_w),
+            Ends::new(r.hi(u), r.hi(v), x_per_w),
+        );
+        ends.push((le, he));
+        for b in [le, he] {
+            cross(splits, pu - b.u, pv - b.v, pe.n, b.n);
+            if anchor_here {
+                cross(splits, qe.u - b.u, qe.v - b.v, qe.n, b.n);
+            }
+        }
+    }
+    if anchor_here {
+        cross(splits, pu - qe.u, pv - qe.v, pe.n, qe.n);
+    }
+    // What of the line is seen, against the bands grown by the tolerance or, where
+    // that is more, by rounding.
+    let v_is_vertex = v == line[j + 1].x;
+    visible_in(
+        (u, v, pu, pv, v_is_vertex),
+        group,
+        (tol, pe, ends),
+        (pieces, hidden_pieces),
+        hidden,
+        grown,
+        (deep, depth),
+    );
+
+    if splits.len() > 1 {
+        splits.sort_by(f64::total_cmp);
+        splits.dedup();
+    }
+    splits.push(v);
+
+    let mut s = u;
+    for &t in splits.iter() {
+        if t <= s {
+            continue;
+        }
+        let m = 0.5 * (s + t);
+        let pm = seg_at(line, j, m);
+        // Each bound of the new band: its source, value at m, and over [u, v].
+        let mut lo = (Src::Line(j as u32), pm, pe);
+        let mut hi = lo;
+        if anchor_here {
+            let qm = seg_at(anchor, k, m);
+            // Equal within rounding: the anchor (the older segment) is the lower
+            // bound, whichever side rounding put it on.
+            if qm < pm || qe.same(&pe) {
+                lo = (Src::Anchor(k as u32), qm, qe);
+            } else {
+                hi = (Src::Anchor(k as u32), qm, qe);
+            }
+        }
+        bands.clear();
+        let mut placed = false;
+        for (r, (rec, &(le, he))) in group.iter().zip(ends.iter()).enumerate() {
+            let (lm, hm) = (rec.lo(m), rec.hi(m));
+            let old = old_band(r as u32);
+            if hm < lo.1 - touch(he.n, lo.2.n) {
+                bands.push(old);
+            } else if lm > hi.1 + touch(le.n, hi.2.n) {
+                if !placed {
+                    bands.push(OutBand { lo: lo.0, hi: hi.0 });
+                    placed = true;
+                }
+                bands.push(old);
+            } else {
+                // One band.
+                (lo, hi) = united((lo, hi), old, (lm, le, hm, he), inputs);
+            }
+        }
+        if !placed {
+            bands.push(OutBand { lo: lo.0, hi: hi.0 });
+        }
+        emit.push(s, t, bands, inputs, left);
+        s = t;
     }
 }
 
@@ -2150,23 +2202,31 @@ impl Emitter {
     }
 
     fn flush(&mut self, left: &mut Vec<Rec>) {
-        if self.open {
-            let end = self.end.take();
-            for &(lo, hi, lo0, hi0) in &self.bands {
-                let (lo1, hi1) = end.unwrap_or_else(|| (lo.at(self.x1), hi.at(self.x1)));
-                left.push(Rec {
-                    x0: self.x0,
-                    x1: self.x1,
-                    lo0,
-                    lo1,
-                    // Bounds that cross by rounding at an exact crossing are made equal.
-                    hi0: if hi0 < lo0 { lo0 } else { hi0 },
-                    hi1: if hi1 < lo1 { lo1 } else { hi1 },
-                    lo_id: lo.id,
-                    hi_id: hi.id,
-                });
+        if !self.open {
+            return;
+        }
+        self.open = false;
+        let (x0, x1) = (self.x0, self.x1);
+        let rec = |(lo, hi, lo0, hi0): (Lin, Lin, f64, f64), (lo1, hi1): (f64, f64)| Rec {
+            x0,
+            x1,
+            lo0,
+            lo1,
+            // Bounds that cross by rounding at an exact crossing are made equal.
+            hi0: if hi0 < lo0 { lo0 } else { hi0 },
+            hi1: if hi1 < lo1 { lo1 } else { hi1 },
+            lo_id: lo.id,
+            hi_id: hi.id,
+        };
+        let at_x1 = |lo: &Lin, hi: &Lin| (lo.at(x1), hi.at(x1));
+        match (self.end.take(), &self.bands[..]) {
+            // One band with its end values known, the common slab.
+            (Some(end), &[band]) => left.push(rec(band, end)),
+            (end, bands) => {
+                for &band in bands {
+                    left.push(rec(band, end.unwrap_or_else(|| at_x1(&band.0, &band.1))));
+                }
             }
-            self.open = false;
         }
     }
 }
