@@ -882,6 +882,8 @@ impl Horizon {
         // band's bounds, keyed by what they are a function of: the next step starts
         // there, and interpolating again would give the same bits.
         let mut line_at = (usize::MAX, f64::NAN, 0.0);
+        // Up to which page X the anchor found by the last scan of the anchors holds.
+        let (mut anchors_until, mut anchors_active) = (f64::NEG_INFINITY, None);
         let mut band_at = (u64::MAX, f64::NAN, 0.0, 0.0);
 
         loop {
@@ -941,24 +943,35 @@ impl Horizon {
             } else if u < a {
                 v = v.min(a);
             }
-            // The first anchor defined over [u, v] joins the strip.
+            // The first anchor defined over [u, v] joins the strip. Which one it is, and
+            // its segment, change only at an anchor's vertex or first point: until the
+            // next of those, the last scan's answer holds.
             let mut active: Option<usize> = None;
             if line_here {
-                for &(n, first, last) in spans {
-                    let an = anchors[n].0;
-                    if first <= u && u < last {
-                        let kn = &mut ks[n];
-                        while an[*kn + 1].x <= u {
-                            *kn += 1;
+                if u >= anchors_until {
+                    let mut next = f64::INFINITY;
+                    for &(n, first, last) in spans {
+                        let an = anchors[n].0;
+                        if first <= u && u < last {
+                            let kn = &mut ks[n];
+                            while an[*kn + 1].x <= u {
+                                *kn += 1;
+                            }
+                            next = next.min(an[*kn + 1].x);
+                            if active.is_none()
+                                && an[*kn].y.is_finite()
+                                && an[*kn + 1].y.is_finite()
+                            {
+                                active = Some(n);
+                            }
+                        } else if first > u {
+                            next = next.min(first);
                         }
-                        v = v.min(an[*kn + 1].x);
-                        if active.is_none() && an[*kn].y.is_finite() && an[*kn + 1].y.is_finite() {
-                            active = Some(n);
-                        }
-                    } else if first > u {
-                        v = v.min(first);
                     }
+                    (anchors_until, anchors_active) = (next, active);
                 }
+                active = anchors_active;
+                v = v.min(anchors_until);
             }
             let anchor_here = active.is_some();
             let (anchor, anchor_id, k) = match active {
