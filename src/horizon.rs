@@ -1094,14 +1094,7 @@ impl Horizon {
                 (j, anchor_here.then_some(k)),
                 (tol, depth),
                 (&mut pieces, hidden_pieces.as_mut()),
-                GeneralScratch {
-                    splits,
-                    ends,
-                    bands,
-                    hidden,
-                    grown,
-                    deep,
-                },
+                (splits, ends, bands, hidden, grown, deep),
                 (emit, left),
             );
             u = v;
@@ -1253,15 +1246,17 @@ impl Horizon {
     }
 }
 
-/// The buffers of [`general_step`], the engine's own.
-struct GeneralScratch<'a> {
-    splits: &'a mut Vec<f64>,
-    ends: &'a mut Vec<(Ends, Ends)>,
-    bands: &'a mut Vec<OutBand>,
-    hidden: &'a mut Vec<(f64, f64)>,
-    grown: &'a mut Vec<(f64, f64)>,
-    deep: &'a mut Vec<(f64, f64)>,
-}
+/// The buffers of [`general_step`], the engine's own: where to split the interval, the
+/// bands' ends over it, the bands being assembled, and the hidden, grown and deep parts
+/// of the line (see [`Scratch`]).
+type GeneralScratch<'a> = (
+    &'a mut Vec<f64>,
+    &'a mut Vec<(Ends, Ends)>,
+    &'a mut Vec<OutBand>,
+    &'a mut Vec<(f64, f64)>,
+    &'a mut Vec<(f64, f64)>,
+    &'a mut Vec<(f64, f64)>,
+);
 
 /// One step of the sweep of [`Horizon::merge_monotone`] by its general path: segment `j`
 /// of the line, `(u, v, pu, pv)`, against every band of the slab (`inp.group`), with
@@ -1274,17 +1269,9 @@ fn general_step(
     (j, anchor_k): (usize, Option<usize>),
     (tol, depth): (f64, f64),
     (pieces, hidden_pieces): (&mut Pieces, Option<&mut Pieces>),
-    sc: GeneralScratch,
+    (splits, ends, bands, hidden, grown, deep): GeneralScratch,
     (emit, left): (&mut Emitter, &mut Vec<Rec>),
 ) {
-    let GeneralScratch {
-        splits,
-        ends,
-        bands,
-        hidden,
-        grown,
-        deep,
-    } = sc;
     let (line, anchor, group) = (inputs.line, inputs.anchor, inputs.group);
     let anchor_here = anchor_k.is_some();
     let k = anchor_k.unwrap_or(0);
@@ -3184,14 +3171,16 @@ mod one_side {
         #![proptest_config(crate::proptest_config(256))]
         /// Random wireframes, heights from a few values (so that ties and touching bounds
         /// are common) or any: the same pieces and the same silhouette, segment numbers
-        /// and all, with the one-side steps as without them.
+        /// and all, with the one-side steps as without them, and with the strip pieces
+        /// (left to right, right to left, or upright) through the single-segment path of
+        /// [`Horizon::process_with`] as through its general loop.
         #[test]
-        fn random_wireframes_are_the_same_without_the_one_side_steps(
+        fn random_wireframes_are_the_same_by_either_path(
             rows in 2usize..8,
             cols in 2usize..10,
             coarse in any::<bool>(),
             values in prop::collection::vec(-40i32..40, 80),
-            slant in prop::sample::select(vec![0.0, 0.25, 0.5, -0.5, 1.0, 3.0]),
+            slant in prop::sample::select(vec![0.0, 0.25, 0.5, -0.5, 1.0, 3.0, -3.0]),
             want_hidden in any::<bool>(),
         ) {
             let h: Vec<Vec<f64>> = (0..rows)
@@ -3201,27 +3190,7 @@ mod one_side {
                 }).collect())
                 .collect();
             let (same, _) = both_ways(&h, slant, want_hidden);
-            prop_assert!(same);
-        }
-
-        /// The same wireframes: the single-segment path of [`Horizon::process_with`]
-        /// (strip pieces left to right, right to left, or upright) makes the pieces,
-        /// reaches and silhouette of the general loop, segment numbers and all.
-        #[test]
-        fn random_wireframes_are_the_same_through_the_general_loop(
-            rows in 2usize..8,
-            cols in 2usize..10,
-            coarse in any::<bool>(),
-            values in prop::collection::vec(-40i32..40, 80),
-            slant in prop::sample::select(vec![0.0, 0.25, 0.5, -0.5, 1.0, -3.0]),
-            want_hidden in any::<bool>(),
-        ) {
-            let h: Vec<Vec<f64>> = (0..rows)
-                .map(|j| (0..cols).map(|i| {
-                    let v = values[(j * cols + i) % values.len()];
-                    if coarse { (v / 10) as f64 } else { v as f64 * 0.137 }
-                }).collect())
-                .collect();
+            prop_assert!(same, "the one-side steps change the drawing or the silhouette");
             let single = wireframe_with(&h, slant, want_hidden, false);
             let general = wireframe_with(&h, slant, want_hidden, true);
             prop_assert_eq!(single, general);
