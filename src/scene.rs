@@ -2534,6 +2534,9 @@ pub fn plot_with_stats(scene: &Scene) -> Result<(Drawing, Stats)> {
         pen_width: scene.pen_width,
         paths,
     };
+    // The items and samples are freed on the pool, while the caller goes on to write:
+    // handing a 1000² wireframe's 80 MB back to the system takes 10–20 ms.
+    rayon::spawn(move || drop(prepared));
     Ok((drawing, stats))
 }
 
