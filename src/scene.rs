@@ -353,6 +353,9 @@ pub struct Items {
     /// pushed (each item's while it is in cache), so that the refit need not read them all
     /// again; `None` once points are replaced.
     extent: Option<[f64; 4]>,
+    /// Per item, the last item that names it as an anchor (0 if none), kept as items are
+    /// pushed, so that the hidden-line stage need not go over every item's anchors first.
+    last_use: Vec<u32>,
 }
 
 impl Default for Items {
@@ -362,6 +365,7 @@ impl Default for Items {
             meta: Vec::new(),
             curves: Vec::new(),
             extent: Some(Projection::EMPTY_EXTENT),
+            last_use: Vec::new(),
         }
     }
 }
@@ -377,6 +381,7 @@ impl Items {
         Items {
             points: Vec::with_capacity(points),
             meta: Vec::with_capacity(items),
+            last_use: Vec::with_capacity(items),
             ..Items::default()
         }
     }
@@ -452,8 +457,8 @@ impl Items {
     /// Appends an item of curve `curve` (from [`Items::add_curve`]).
     ///
     /// # Panics
-    /// If it has more than [`MAX_ITEM_ANCHORS`] anchors, an anchor is `u32::MAX` or more,
-    /// or the curve does not exist.
+    /// If it has more than [`MAX_ITEM_ANCHORS`] anchors, an anchor is not an item pushed
+    /// before it, or the curve does not exist.
     pub fn push(&mut self, points: &[DVec2], anchors: &[usize], curve: usize) {
         self.push_boxed(points, anchors, curve, Projection::points_extent(points));
     }
@@ -486,11 +491,21 @@ impl Items {
         );
         let first = self.meta.len();
         let front = anchor_index(front);
+        assert!((front as usize) < first, "the anchor is an earlier item");
         // The last piece's anchor is the one before it: checked once for all.
         anchor_index((first + ends.len()).saturating_sub(1));
         self.extend_extent(extent);
         let base = self.points.len();
         self.points.extend_from_slice(points);
+        // Each piece names the one before it, and the last one names `front` last.
+        self.last_use
+            .extend((first..first + ends.len()).map(|i| i as u32 + 1));
+        if let Some(last) = self.last_use.last_mut() {
+            *last = 0;
+        }
+        if !ends.is_empty() {
+            self.last_use[front as usize] = (first + ends.len() - 1) as u32;
+        }
         self.meta
             .extend(ends.iter().zip(curves).enumerate().map(|(n, (&end, &c))| {
                 let mut anchors = [NO_ANCHOR; MAX_ITEM_ANCHORS];
@@ -517,6 +532,16 @@ impl Items {
         let mut a = [NO_ANCHOR; MAX_ITEM_ANCHORS];
         for (slot, &x) in a.iter_mut().zip(anchors) {
             *slot = anchor_index(x);
+        }
+        let i = self.meta.len() as u32;
+        assert!(
+            a.iter().all(|&x| x == NO_ANCHOR || x < i),
+            "anchors are earlier items"
+        );
+        self.last_use.push(0);
+        for &x in &a[..anchors.len()] {
+            // Items are pushed in order: this one is the last to name `x` so far.
+            self.last_use[x as usize] = i;
         }
         self.extend_extent(extent);
         self.points.extend_from_slice(points);
@@ -1567,7 +1592,7 @@ pub fn remove_hidden(items: &Items, tolerance: f64) -> (Vec<Path>, Stats) {
 struct AnchorCache<'a> {
     /// Per item: its slot in `slots`, or [`AnchorCache::NONE`] / [`AnchorCache::GONE`].
     slot: Vec<u32>,
-    /// Per item: the last item that names it as an anchor ([`AnchorCache::last_uses`]),
+    /// Per item: the last item that names it as an anchor ([`Items::last_use`]),
     /// shared by the engines of a cut page.
     last_use: &'a [u32],
     /// The anchors alive (`None`: the line joins no strip, see [`Anchor::new`]).
@@ -1580,18 +1605,6 @@ impl<'a> AnchorCache<'a> {
     const NONE: u32 = u32::MAX;
     /// Made and dropped after its last use.
     const GONE: u32 = u32::MAX - 1;
-
-    /// Per item, the last item that names it as an anchor.
-    fn last_uses(items: &Items) -> Vec<u32> {
-        let mut last_use = vec![0u32; items.len()];
-        for (i, m) in items.meta.iter().enumerate() {
-            for &a in m.anchors.iter().take_while(|&&a| a != NO_ANCHOR) {
-                let u = &mut last_use[a as usize];
-                *u = (*u).max(i as u32);
-            }
-        }
-        last_use
-    }
 
     fn new(items: &Items, last_use: &'a [u32]) -> AnchorCache<'a> {
         AnchorCache {
@@ -1745,14 +1758,14 @@ fn pieces_of(
         "at most {} items",
         AnchorCache::GONE
     );
-    let last_use = AnchorCache::last_uses(items);
+    let last_use = &items.last_use;
     let side = |right: Option<bool>| {
         let mut h = Horizon::new(tolerance);
         h.set_shallow(shallow);
         if let Some(c) = cut {
             h.set_cut(c);
         }
-        Side::new(items, &last_use, h, cut.zip(right), (want_hidden, all))
+        Side::new(items, last_use, h, cut.zip(right), (want_hidden, all))
     };
     let (mut vis, mut hid) = (PieceBuf::default(), PieceBuf::default());
     let mut emit = |sides: &[&Batch]| {
@@ -2571,6 +2584,30 @@ mod tests {
             prop_assert_eq!(items.extent, Some(all));
         }
 
+        /// The last user of each item as an anchor, kept as items are pushed, is the last
+        /// item that names it, found by going over all of them.
+        #[test]
+        fn items_know_the_last_item_that_names_each_one(
+            anchors in prop::collection::vec(prop::collection::vec(0usize..1000, 0..=MAX_ITEM_ANCHORS), 1..30),
+        ) {
+            let mut items = Items::new();
+            let c = items.add_curve(true, Family::X, 0, 0.0);
+            let mut named: Vec<Vec<usize>> = Vec::new();
+            for (i, a) in anchors.iter().enumerate() {
+                // Earlier items only, as the scene makes them.
+                let a: Vec<usize> = if i == 0 { Vec::new() } else { a.iter().map(|x| x % i).collect() };
+                items.push(&[DVec2::ZERO, DVec2::ONE], &a, c);
+                named.push(a);
+            }
+            let mut last = vec![0u32; named.len()];
+            for (i, a) in named.iter().enumerate() {
+                for &x in a {
+                    last[x] = last[x].max(i as u32);
+                }
+            }
+            prop_assert_eq!(&items.last_use, &last);
+        }
+
         /// `reaches` decides as the whole length does, however short the segments.
         #[test]
         fn a_polyline_reaches_a_length_as_its_whole_length_does(
@@ -2584,7 +2621,8 @@ mod tests {
         /// A strip pushed at once is the items its pieces make pushed one by one.
         #[test]
         fn a_strip_pushed_at_once_is_its_pieces_one_by_one(
-            before in 0usize..4,
+            // The line in front comes before the strip: at least one item.
+            before in 1usize..4,
             lens in prop::collection::vec(0usize..4, 1..12),
         ) {
             let mut one_by_one = Items::new();
@@ -2596,7 +2634,7 @@ mod tests {
             let mut at_once = one_by_one.clone();
             let curves: Vec<usize> = (0..lens.len()).map(|n| [c0, c1][n % 2]).collect();
             let (mut points, mut ends) = (Vec::new(), Vec::new());
-            let front = before.saturating_sub(1);
+            let front = before - 1;
             let first = one_by_one.len();
             for (n, &len) in lens.iter().enumerate() {
                 let piece: Vec<DVec2> = (0..len).map(|k| DVec2::new(n as f64, k as f64)).collect();
