@@ -882,9 +882,9 @@ impl Horizon {
         // band's bounds, keyed by what they are a function of: the next step starts
         // there, and interpolating again would give the same bits.
         let mut line_at = (usize::MAX, f64::NAN, 0.0);
+        let mut band_at = (u64::MAX, f64::NAN, 0.0, 0.0);
         // Up to which page X the anchor found by the last scan of the anchors holds.
         let (mut anchors_until, mut anchors_active) = (f64::NEG_INFINITY, None);
-        let mut band_at = (u64::MAX, f64::NAN, 0.0, 0.0);
 
         loop {
             if u >= b && (in_gap || u >= group_end) {
@@ -1259,7 +1259,7 @@ type GeneralScratch<'a> = (
 );
 
 /// One step of the sweep of [`Horizon::merge_monotone`] by its general path: segment `j`
-/// of the line, `(u, v, pu, pv)`, against every band of the slab (`inp.group`), with
+/// of the line, `(u, v, pu, pv)`, against every band of the slab (`inputs.group`), with
 /// segment `k` of the anchor if one is defined there. Kept out of the sweep's loop, which
 /// the common one-band steps take without it.
 #[inline(never)]

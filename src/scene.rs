@@ -497,14 +497,13 @@ impl Items {
         self.extend_extent(extent);
         let base = self.points.len();
         self.points.extend_from_slice(points);
-        // Each piece names the one before it, and the last one names `front` last.
-        self.last_use
-            .extend((first..first + ends.len()).map(|i| i as u32 + 1));
-        if let Some(last) = self.last_use.last_mut() {
-            *last = 0;
-        }
+        // Each piece is named by the next one, the last by none yet, and `front` by every
+        // piece, the last of them last.
         if !ends.is_empty() {
-            self.last_use[front as usize] = (first + ends.len() - 1) as u32;
+            let last = first + ends.len() - 1;
+            self.last_use.extend((first + 1..=last).map(|i| i as u32));
+            self.last_use.push(0);
+            self.last_use[front as usize] = last as u32;
         }
         self.meta
             .extend(ends.iter().zip(curves).enumerate().map(|(n, (&end, &c))| {
