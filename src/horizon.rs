@@ -711,14 +711,7 @@ impl Horizon {
                 if p.x < q.x {
                     self.merge_monotone(line, anchors, out, hidden);
                 } else {
-                    let before = out.starts.len();
-                    let hidden_before = hidden.as_ref().map_or(0, |h| h.starts.len());
-                    self.merge_monotone(&[q, p], anchors, out, hidden.as_deref_mut());
-                    out.reverse_from(before);
-                    out.run_reach.reverse();
-                    if let Some(h) = hidden {
-                        h.reverse_from(hidden_before);
-                    }
+                    self.merge_backward(&[q, p], anchors, out, hidden);
                 }
                 out.line_reach = out.run_reach;
                 self.peak = self.peak.max(self.breakpoints());
@@ -748,7 +741,6 @@ impl Horizon {
                     e += 1;
                 }
                 let before = out.starts.len();
-                let hidden_before = hidden.as_ref().map_or(0, |h| h.starts.len());
                 let run = &pts[r..=e];
                 match dir {
                     std::cmp::Ordering::Greater => {
@@ -757,12 +749,7 @@ impl Horizon {
                     std::cmp::Ordering::Less => {
                         rev.clear();
                         rev.extend(run.iter().rev());
-                        self.merge_monotone(&rev, anchors, out, hidden.as_deref_mut());
-                        out.reverse_from(before);
-                        out.run_reach.reverse();
-                        if let Some(h) = hidden.as_deref_mut() {
-                            h.reverse_from(hidden_before);
-                        }
+                        self.merge_backward(&rev, anchors, out, hidden.as_deref_mut());
                     }
                     std::cmp::Ordering::Equal => {
                         let q = anchors.iter().find_map(|a| anchor_value(a.0, run[0].x));
@@ -798,6 +785,25 @@ impl Horizon {
         let own = |p: Option<&DVec2>| p.map_or(f64::NAN, |p| p.x);
         out.line_reach = line_reach.unwrap_or([own(line.first()), own(line.last())]);
         self.peak = self.peak.max(self.breakpoints());
+    }
+
+    /// Merges a run whose X strictly decreases, given `reversed` (its X increasing): its
+    /// pieces and reaches come out turned back, along the run.
+    fn merge_backward(
+        &mut self,
+        reversed: &[DVec2],
+        anchors: &[(&[DVec2], u64, &std::cell::Cell<usize>)],
+        out: &mut PieceBuf,
+        mut hidden: Option<&mut PieceBuf>,
+    ) {
+        let before = out.starts.len();
+        let hidden_before = hidden.as_ref().map_or(0, |h| h.starts.len());
+        self.merge_monotone(reversed, anchors, out, hidden.as_deref_mut());
+        out.reverse_from(before);
+        out.run_reach.reverse();
+        if let Some(h) = hidden {
+            h.reverse_from(hidden_before);
+        }
     }
 
     /// Moves the cursor so that `left` holds exactly the records that end at or before `x`.
@@ -1511,9 +1517,8 @@ fn one_side_on() -> bool {
 /// is there (a significant one, all of `[u, v]`), and the bounds of the one band the
 /// step makes, their ends those the step was given, exactly as the general path of
 /// [`Horizon::merge_monotone`] decides them (the union by [`united`]) — or `None` where
-/// that path might decide
-/// anything else (a crossing to split at, a tie, a stretch hidden or deep, two bands), to
-/// leave the step to it. Such steps, a line that starts or ends on the silhouette and
+/// that path might decide anything else (a crossing to split at, a tie, a stretch hidden
+/// or deep, two bands), to leave the step to it. Such steps, a line that starts or ends on the silhouette and
 /// leaves it, are a third of the steps of a dense wireframe.
 #[inline]
 fn one_side_step(
