@@ -66,6 +66,10 @@ pub const JOIN_MM: f64 = 1e-9;
 /// The most anchors one line can have.
 pub const MAX_ANCHORS: usize = 4;
 
+/// An anchor as a sweep reads it: its points, its first segment's identifier, and where
+/// the last search of its points stopped ([`count_at_or_before`]'s hint).
+type AnchorIn<'a> = (&'a [DVec2], u64, &'a std::cell::Cell<usize>);
+
 /// One band of one slab: covered between `lo` and `hi` for X in `[x0, x1]`, both bounds
 /// linear, given by their values at the slab's ends. `x0 == x1` marks a zero-width slab,
 /// left by a vertical run, that holds one covered interval at exactly that X.
@@ -511,6 +515,9 @@ pub struct Horizon {
     /// The lower and upper bound of each band of the slab being read, over the interval
     /// being merged. Kept out of [`Scratch`], which is moved in and out per merge.
     ends: Vec<(Ends, Ends)>,
+    /// Whether the last strip piece lay inside the silhouette at every step: hidden pieces
+    /// come in runs, so the next is tried with [`Horizon::hidden_whole`] first.
+    hidden_last: bool,
 }
 
 /// Buffers of [`Horizon::merge_monotone`], kept to avoid allocating per interval.
@@ -561,6 +568,7 @@ impl Horizon {
             peak: 0,
             scratch: Scratch::default(),
             ends: Vec::new(),
+            hidden_last: true,
             cut: f64::NAN,
             next_id: {
                 static ENGINES: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
@@ -792,7 +800,7 @@ impl Horizon {
     fn merge_backward(
         &mut self,
         reversed: &[DVec2],
-        anchors: &[(&[DVec2], u64, &std::cell::Cell<usize>)],
+        anchors: &[AnchorIn],
         out: &mut PieceBuf,
         mut hidden: Option<&mut PieceBuf>,
     ) {
@@ -824,7 +832,7 @@ impl Horizon {
     fn merge_monotone(
         &mut self,
         line: &[DVec2],
-        anchors: &[(&[DVec2], u64, &std::cell::Cell<usize>)],
+        anchors: &[AnchorIn],
         out: &mut PieceBuf,
         hidden_out: Option<&mut PieceBuf>,
     ) {
@@ -834,6 +842,45 @@ impl Horizon {
         self.seek(a);
         let tol = self.tolerance;
         let cut = self.cut;
+        let mut ks = [0usize; MAX_ANCHORS];
+        for (kn, an) in ks.iter_mut().zip(anchors) {
+            let c = count_at_or_before(an.0, a, an.2.get());
+            an.2.set(c);
+            *kn = c.saturating_sub(1);
+        }
+        // The anchors with a segment, in order, with the page X they span: looked at in
+        // every step of the sweep.
+        let mut spans = [(0usize, 0.0f64, 0.0f64); MAX_ANCHORS];
+        let mut n_spans = 0;
+        for (n, an) in anchors.iter().enumerate() {
+            if an.0.len() >= 2 {
+                spans[n_spans] = (n, an.0[0].x, an.0[an.0.len() - 1].x);
+                n_spans += 1;
+            }
+        }
+        let spans = &spans[..n_spans];
+        // A strip piece hidden whole, with its strip, changes nothing: told without
+        // taking the slabs apart and writing them back as they were.
+        let piece = line.len() == 2 && hidden_out.is_none();
+        if piece && self.hidden_last && hidden_whole_on() {
+            let mut deep = std::mem::take(&mut self.scratch.deep);
+            deep.clear();
+            let hidden = self.hidden_whole(line, anchors, spans, ks, &mut deep);
+            if hidden {
+                #[cfg(test)]
+                HIDDEN_WHOLE.with(|c| c.set((true, c.get().1 + 1)));
+                let mut pieces = Pieces::new(out, a, b, cut);
+                for &iv in &deep {
+                    pieces.deep(iv);
+                }
+            }
+            self.scratch.deep = deep;
+            if hidden {
+                return;
+            }
+        }
+        // The sweep's line steps, and those of them inside the one band.
+        let (mut line_steps, mut inside_steps) = (0usize, 0usize);
         let mut pieces = Pieces::new(out, a, b, cut);
         let mut hidden_pieces = hidden_out.map(|h| Pieces::new(h, a, b, cut));
         // Borrowed field by field, so the scratch buffers need not be moved out and back.
@@ -864,23 +911,6 @@ impl Horizon {
             _ => a,
         };
         let mut j = 0usize; // current segment of the line: line[j]..line[j+1]
-        let mut ks = [0usize; MAX_ANCHORS];
-        for (kn, an) in ks.iter_mut().zip(anchors) {
-            let c = count_at_or_before(an.0, a, an.2.get());
-            an.2.set(c);
-            *kn = c.saturating_sub(1);
-        }
-        // The anchors with a segment, in order, with the page X they span: looked at in
-        // every step of the sweep.
-        let mut spans = [(0usize, 0.0f64, 0.0f64); MAX_ANCHORS];
-        let mut n_spans = 0;
-        for (n, an) in anchors.iter().enumerate() {
-            if an.0.len() >= 2 {
-                spans[n_spans] = (n, an.0[0].x, an.0[an.0.len() - 1].x);
-                n_spans += 1;
-            }
-        }
-        let spans = &spans[..n_spans];
         let mut group_end = f64::NEG_INFINITY; // end of the slab (or gap) being read
         let mut in_gap = true;
         let mut epoch = 0u64;
@@ -938,6 +968,7 @@ impl Horizon {
                 }
             }
             let line_here = u >= a && u < b;
+            line_steps += line_here as usize;
 
             // The next breakpoint: end of the slab or gap, next vertex of line or anchor.
             let mut v = group_end;
@@ -955,26 +986,7 @@ impl Horizon {
             let mut active: Option<usize> = None;
             if line_here {
                 if u >= anchors_until {
-                    let mut next = f64::INFINITY;
-                    for &(n, first, last) in spans {
-                        let an = anchors[n].0;
-                        if first <= u && u < last {
-                            let kn = &mut ks[n];
-                            while an[*kn + 1].x <= u {
-                                *kn += 1;
-                            }
-                            next = next.min(an[*kn + 1].x);
-                            if active.is_none()
-                                && an[*kn].y.is_finite()
-                                && an[*kn + 1].y.is_finite()
-                            {
-                                active = Some(n);
-                            }
-                        } else if first > u {
-                            next = next.min(first);
-                        }
-                    }
-                    (anchors_until, anchors_active) = (next, active);
+                    (anchors_until, anchors_active) = active_anchor(anchors, spans, &mut ks, u);
                 }
                 active = anchors_active;
                 v = v.min(anchors_until);
@@ -1036,6 +1048,7 @@ impl Horizon {
                 };
                 let q_in = anchor_here && within(qu, qv);
                 if (q_in || !anchor_here) && within(pu, pv) {
+                    inside_steps += 1;
                     if let Some(iv) = deeper_than(r, depth, (u, v, pu, pv), (lu, lv, hu, hv)) {
                         pieces.deep(iv);
                     }
@@ -1106,6 +1119,94 @@ impl Horizon {
             u = v;
         }
         emit.flush(left);
+        if piece {
+            self.hidden_last = line_steps == inside_steps;
+        }
+    }
+
+    /// Whether the segment `line` (X increasing) lies inside the silhouette's one band at
+    /// every step of [`Horizon::merge_monotone`]'s sweep, with its strip: then the sweep
+    /// draws nothing and writes every slab back as it was. Also where the segment lies
+    /// deeper than shallow, into `deep`, as the sweep would note it. Read only: `false`
+    /// at the first step that the sweep would do otherwise, or where it would join two
+    /// slabs (a zero-width slab, one of more bands, a gap, two neighbours on the same
+    /// segments) — the sweep then does it all.
+    fn hidden_whole(
+        &self,
+        line: &[DVec2],
+        anchors: &[AnchorIn],
+        spans: &[(usize, f64, f64)],
+        mut ks: [usize; MAX_ANCHORS],
+        deep: &mut Vec<(f64, f64)>,
+    ) -> bool {
+        let (a, b) = (line[0].x, line[1].x);
+        let right = &self.right;
+        // The slab being read is `right[next]`; those after it are below it.
+        let mut next = right.len();
+        let mut u = match right.last() {
+            Some(r) if r.x0 < a => r.x0,
+            _ => a,
+        };
+        let mut group_end = f64::NEG_INFINITY;
+        let (mut anchors_until, mut anchors_active) = (f64::NEG_INFINITY, None);
+        // The values at the end of the last step, where the next one starts.
+        let mut at_u: Option<(f64, f64, f64)> = None;
+        loop {
+            if u >= b && u >= group_end {
+                return true;
+            }
+            if u >= group_end {
+                match next.checked_sub(1).map(|n| &right[n]) {
+                    Some(r) if r.x0 <= u => {
+                        let joins = next < right.len() && {
+                            let before = &right[next];
+                            before.lo_id == r.lo_id && before.hi_id == r.hi_id
+                        };
+                        let more_bands = next >= 2 && right[next - 2].same_slab(r);
+                        let crossed = r.hi0 < r.lo0 || r.hi1 < r.lo1;
+                        if r.x0 == r.x1 || joins || more_bands || crossed {
+                            return false;
+                        }
+                        next -= 1;
+                        group_end = r.x1;
+                        at_u = None;
+                    }
+                    // A gap: the segment is seen in it, unless it ends before it.
+                    _ => return u >= b,
+                }
+            }
+            let r = &right[next];
+            let line_here = u >= a && u < b;
+            let mut v = group_end;
+            if line_here {
+                v = v.min(b);
+            } else if u < a {
+                v = v.min(a);
+            }
+            if !line_here {
+                u = v;
+                continue;
+            }
+            if u >= anchors_until {
+                (anchors_until, anchors_active) = active_anchor(anchors, spans, &mut ks, u);
+            }
+            v = v.min(anchors_until);
+            let (pu, lu, hu) = at_u.unwrap_or_else(|| (seg_at(line, 0, u), r.lo(u), r.hi(u)));
+            let (pv, lv, hv) = (seg_at(line, 0, v), r.lo(v), r.hi(v));
+            at_u = Some((pv, lv, hv));
+            let within = |p: f64, q: f64| lu <= p && p <= hu && lv <= q && q <= hv;
+            let strip_within = anchors_active.is_none_or(|n: usize| {
+                let (an, k) = (anchors[n].0, ks[n]);
+                within(seg_at(an, k, u), seg_at(an, k, v))
+            });
+            if !(strip_within && within(pu, pv)) {
+                return false;
+            }
+            if let Some(iv) = deeper_than(r, self.shallow, (u, v, pu, pv), (lu, lv, hu, hv)) {
+                deep.push(iv);
+            }
+            u = v;
+        }
     }
 
     /// Merges a vertical run at page X `points[0].x`, its points front to back.
@@ -1255,6 +1356,36 @@ impl Horizon {
 /// The buffers of [`general_step`], the engine's own: where to split the interval, the
 /// bands' ends over it, the bands being assembled, and the hidden, grown and deep parts
 /// of the line (see [`Scratch`]).
+/// Which anchor joins the strip from page X `u` on, by its place in `anchors` (the first
+/// defined there, if any), and up to which page X that holds: the next vertex or first
+/// point of any anchor in `spans`. Moves `ks[n]` on to anchor n's segment at `u`.
+// Always inlined: called from the sweep's loop, a call costs a third again of the scan.
+#[inline(always)]
+fn active_anchor(
+    anchors: &[AnchorIn],
+    spans: &[(usize, f64, f64)],
+    ks: &mut [usize; MAX_ANCHORS],
+    u: f64,
+) -> (f64, Option<usize>) {
+    let (mut next, mut active) = (f64::INFINITY, None);
+    for &(n, first, last) in spans {
+        let an = anchors[n].0;
+        if first <= u && u < last {
+            let kn = &mut ks[n];
+            while an[*kn + 1].x <= u {
+                *kn += 1;
+            }
+            next = next.min(an[*kn + 1].x);
+            if active.is_none() && an[*kn].y.is_finite() && an[*kn + 1].y.is_finite() {
+                active = Some(n);
+            }
+        } else if first > u {
+            next = next.min(first);
+        }
+    }
+    (next, active)
+}
+
 type GeneralScratch<'a> = (
     &'a mut Vec<f64>,
     &'a mut Vec<(Ends, Ends)>,
@@ -1495,6 +1626,24 @@ thread_local! {
     /// Tests turn [`one_side_step`] off to hold it to the general path, and count how
     /// often it is tried.
     static ONE_SIDE: std::cell::Cell<(bool, usize)> = const { std::cell::Cell::new((true, 0)) };
+}
+
+#[cfg(test)]
+thread_local! {
+    /// Tests turn [`Horizon::hidden_whole`] off to hold it to the sweep, and count the
+    /// strip pieces it settles.
+    static HIDDEN_WHOLE: std::cell::Cell<(bool, usize)> =
+        const { std::cell::Cell::new((true, 0)) };
+}
+
+/// Whether a strip piece may be tried with [`Horizon::hidden_whole`] (always, but in tests
+/// that turn it off).
+#[inline]
+fn hidden_whole_on() -> bool {
+    #[cfg(test)]
+    return HIDDEN_WHOLE.with(|c| c.get().0);
+    #[cfg(not(test))]
+    true
 }
 
 /// Whether the sweep may try [`one_side_step`] (always, but in tests that turn it off).
@@ -2641,6 +2790,109 @@ mod tests {
         assert_eq!(by_push, by_one);
     }
 
+    /// A strip piece settled by [`Horizon::hidden_whole`] and one swept, from the same
+    /// silhouette `h`, anchored to `anchor`: the pieces and reach, the slabs after, and
+    /// whether the first was settled without the sweep.
+    fn settled_and_swept(
+        h: &Horizon,
+        piece: [(f64, f64); 2],
+        anchor: Option<&[(f64, f64)]>,
+    ) -> ((PieceBuf, String), (PieceBuf, String), bool) {
+        let anchor_pts = anchor.map(pl);
+        let made = anchor_pts.as_deref().and_then(Anchor::new);
+        let anchors: Vec<&Anchor> = made.iter().collect();
+        let once = |on: bool| {
+            let mut e = h.clone();
+            e.hidden_last = true;
+            HIDDEN_WHOLE.with(|c| c.set((on, 0)));
+            let mut out = PieceBuf::default();
+            e.process_into(&pl(&piece), &anchors, &mut out, None);
+            let settled = HIDDEN_WHOLE.with(|c| c.get().1) > 0;
+            HIDDEN_WHOLE.with(|c| c.set((true, 0)));
+            ((out, e.debug_dump()), settled)
+        };
+        let (tried, settled) = once(true);
+        let (swept, _) = once(false);
+        (tried, swept, settled)
+    }
+
+    /// A silhouette of the given slabs, each `[x0, x1, lo0, lo1, hi0, hi1]` and its bounds'
+    /// segments `[lo_id, hi_id]`, in increasing X.
+    fn slabs(recs: &[([f64; 6], [u64; 2])]) -> Horizon {
+        let mut h = Horizon::new(0.01);
+        h.right = recs
+            .iter()
+            .rev()
+            .map(|&([x0, x1, lo0, lo1, hi0, hi1], [lo_id, hi_id])| Rec {
+                x0,
+                x1,
+                lo0,
+                lo1,
+                hi0,
+                hi1,
+                lo_id,
+                hi_id,
+            })
+            .collect();
+        h
+    }
+
+    #[test]
+    fn hidden_pieces_are_settled_as_the_sweep_settles_them() {
+        // Deep inside one band, across two slabs: settled, the slabs untouched.
+        let two = slabs(&[
+            ([0.0, 5.0, 0.0, 0.0, 2.0, 2.0], [1, 2]),
+            ([5.0, 10.0, 0.0, 0.0, 2.0, 2.0], [1, 3]),
+        ]);
+        let (tried, swept, settled) = settled_and_swept(&two, [(4.0, 1.0), (6.0, 1.0)], None);
+        assert!(settled, "a piece hidden whole is settled");
+        assert_eq!(tried, swept);
+        assert!(tried.0.points.is_empty() && tried.0.run_reach == [4.0, 6.0]);
+        assert_eq!(tried.1, two.debug_dump(), "the slabs are as they were");
+        // Inside the band but its strip reaches out of it: swept, the band grows.
+        let band = band_0_2();
+        let above: &[(f64, f64)] = &[(0.0, 5.0), (10.0, 5.0)];
+        let (tried, swept, settled) =
+            settled_and_swept(&band, [(2.0, 1.0), (3.0, 1.0)], Some(above));
+        assert!(!settled, "a strip out of the band is no hidden piece");
+        assert_eq!(tried, swept);
+        assert_ne!(tried.1, band.debug_dump(), "the strip is added");
+        // What the sweep would write otherwise: two slabs on the same segments (it joins
+        // them), a zero-width slab, a slab of two bands, bounds crossed by rounding.
+        for (what, h) in [
+            (
+                "joined",
+                slabs(&[
+                    ([0.0, 5.0, 0.0, 0.0, 2.0, 2.0], [1, 2]),
+                    ([5.0, 10.0, 0.0, 0.0, 2.0, 2.0], [1, 2]),
+                ]),
+            ),
+            (
+                "zero-width",
+                slabs(&[
+                    ([0.0, 5.0, 0.0, 0.0, 2.0, 2.0], [1, 2]),
+                    ([5.0, 5.0, 0.5, 0.5, 1.5, 1.5], [4, 5]),
+                    ([5.0, 10.0, 0.0, 0.0, 2.0, 2.0], [1, 3]),
+                ]),
+            ),
+            (
+                "two bands",
+                slabs(&[
+                    ([0.0, 10.0, 0.0, 0.0, 2.0, 2.0], [1, 2]),
+                    ([0.0, 10.0, 3.0, 3.0, 4.0, 4.0], [6, 7]),
+                ]),
+            ),
+            (
+                "crossed",
+                slabs(&[([0.0, 10.0, 0.0, 0.0, -1.0, 2.0], [1, 2])]),
+            ),
+        ] {
+            let (tried, swept, settled) = settled_and_swept(&h, [(4.0, 0.1), (6.0, 0.1)], None);
+            assert!(!settled, "{what}: left to the sweep");
+            assert_eq!(tried, swept, "{what}");
+        }
+    }
+
     #[test]
     fn a_right_to_left_anchor_runs_left_to_right() {
         let one = pl(&[(3.0, 1.0), (1.0, 2.0)]);
@@ -3172,8 +3424,64 @@ mod one_side {
         assert!(taken > 1000, "only {taken} one-side steps tried");
     }
 
+    /// The wireframe with [`Horizon::hidden_whole`] tried and not, and how many strip
+    /// pieces it settled.
+    fn with_and_without_hidden_whole(
+        h: &[Vec<f64>],
+        slant: f64,
+        want_hidden: bool,
+    ) -> (bool, usize) {
+        HIDDEN_WHOLE.with(|c| c.set((true, 0)));
+        let tried = wireframe(h, slant, want_hidden);
+        let settled = HIDDEN_WHOLE.with(|c| c.get().1);
+        HIDDEN_WHOLE.with(|c| c.set((false, 0)));
+        let swept = wireframe(h, slant, want_hidden);
+        HIDDEN_WHOLE.with(|c| c.set((true, 0)));
+        (tried == swept, settled)
+    }
+
+    /// A wave with rows close together: most strip pieces behind its crests are hidden
+    /// whole, and settling them without the sweep changes neither the drawing nor any
+    /// slab of the silhouette.
+    #[test]
+    fn hidden_strip_pieces_are_the_same_without_the_sweep() {
+        let h: Vec<Vec<f64>> = (0..40)
+            .map(|j| {
+                (0..40)
+                    .map(|i| 6.0 * (0.3 * i as f64).sin() * (0.4 * j as f64).cos())
+                    .collect()
+            })
+            .collect();
+        let (same, settled) = with_and_without_hidden_whole(&h, 0.4, false);
+        assert!(
+            same,
+            "settling hidden pieces changes the drawing or the silhouette"
+        );
+        assert!(settled > 200, "only {settled} strip pieces settled");
+    }
+
     proptest! {
         #![proptest_config(crate::proptest_config(256))]
+        /// Random wireframes: the same pieces and the same silhouette, segment numbers and
+        /// all, with hidden strip pieces settled without the sweep as with it.
+        #[test]
+        fn random_wireframes_are_the_same_without_the_hidden_whole_test(
+            rows in 2usize..8,
+            cols in 2usize..10,
+            coarse in any::<bool>(),
+            values in prop::collection::vec(-40i32..40, 80),
+            slant in prop::sample::select(vec![0.0, 0.25, 0.5, -0.5, 1.0, 3.0, -3.0]),
+        ) {
+            let h: Vec<Vec<f64>> = (0..rows)
+                .map(|j| (0..cols).map(|i| {
+                    let v = values[(j * cols + i) % values.len()];
+                    if coarse { (v / 10) as f64 } else { v as f64 * 0.137 }
+                }).collect())
+                .collect();
+            let (same, _) = with_and_without_hidden_whole(&h, slant, false);
+            prop_assert!(same, "settling hidden pieces changes the drawing or the silhouette");
+        }
+
         /// Random wireframes, heights from a few values (so that ties and touching bounds
         /// are common) or any: the same pieces and the same silhouette, segment numbers
         /// and all, with the one-side steps as without them, and with the strip pieces
