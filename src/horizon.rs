@@ -3394,29 +3394,39 @@ mod one_side {
         (drawn, silhouette)
     }
 
-    /// The wireframe with [`one_side_step`] on and off, and how many steps it took.
-    fn both_ways(h: &[Vec<f64>], slant: f64, want_hidden: bool) -> (bool, usize) {
-        ONE_SIDE.with(|c| c.set((true, 0)));
+    /// The wireframe with a fast path on and off (`switch`: its test switch and count),
+    /// and how often it was taken.
+    fn both_ways(
+        switch: &'static std::thread::LocalKey<std::cell::Cell<(bool, usize)>>,
+        h: &[Vec<f64>],
+        slant: f64,
+        want_hidden: bool,
+    ) -> (bool, usize) {
+        switch.with(|c| c.set((true, 0)));
         let fast = wireframe(h, slant, want_hidden);
-        let taken = ONE_SIDE.with(|c| c.get().1);
-        ONE_SIDE.with(|c| c.set((false, 0)));
+        let taken = switch.with(|c| c.get().1);
+        switch.with(|c| c.set((false, 0)));
         let general = wireframe(h, slant, want_hidden);
-        ONE_SIDE.with(|c| c.set((true, 0)));
+        switch.with(|c| c.set((true, 0)));
         (fast == general, taken)
+    }
+
+    /// Heights `amp·sin(fi·i)·cos(fj·j)` on a 40 × 40 grid.
+    fn wave(amp: f64, fi: f64, fj: f64) -> Vec<Vec<f64>> {
+        (0..40)
+            .map(|j| {
+                (0..40)
+                    .map(|i| amp * (fi * i as f64).sin() * (fj * j as f64).cos())
+                    .collect()
+            })
+            .collect()
     }
 
     /// A smooth wave seen from above: the pieces and rows of its strips start and end on
     /// the silhouette, the steps [`one_side_step`] is for, and it takes thousands of them.
     #[test]
     fn a_wave_is_the_same_without_the_one_side_steps() {
-        let h: Vec<Vec<f64>> = (0..40)
-            .map(|j| {
-                (0..40)
-                    .map(|i| 3.0 * (0.3 * i as f64).sin() * (0.2 * j as f64).cos())
-                    .collect()
-            })
-            .collect();
-        let (same, taken) = both_ways(&h, 0.4, false);
+        let (same, taken) = both_ways(&ONE_SIDE, &wave(3.0, 0.3, 0.2), 0.4, false);
         assert!(
             same,
             "the one-side steps change the drawing or the silhouette"
@@ -3424,35 +3434,12 @@ mod one_side {
         assert!(taken > 1000, "only {taken} one-side steps tried");
     }
 
-    /// The wireframe with [`Horizon::hidden_whole`] tried and not, and how many strip
-    /// pieces it settled.
-    fn with_and_without_hidden_whole(
-        h: &[Vec<f64>],
-        slant: f64,
-        want_hidden: bool,
-    ) -> (bool, usize) {
-        HIDDEN_WHOLE.with(|c| c.set((true, 0)));
-        let tried = wireframe(h, slant, want_hidden);
-        let settled = HIDDEN_WHOLE.with(|c| c.get().1);
-        HIDDEN_WHOLE.with(|c| c.set((false, 0)));
-        let swept = wireframe(h, slant, want_hidden);
-        HIDDEN_WHOLE.with(|c| c.set((true, 0)));
-        (tried == swept, settled)
-    }
-
     /// A wave with rows close together: most strip pieces behind its crests are hidden
-    /// whole, and settling them without the sweep changes neither the drawing nor any
-    /// slab of the silhouette.
+    /// whole, and settling them without the sweep ([`Horizon::hidden_whole`]) changes
+    /// neither the drawing nor any slab of the silhouette.
     #[test]
     fn hidden_strip_pieces_are_the_same_without_the_sweep() {
-        let h: Vec<Vec<f64>> = (0..40)
-            .map(|j| {
-                (0..40)
-                    .map(|i| 6.0 * (0.3 * i as f64).sin() * (0.4 * j as f64).cos())
-                    .collect()
-            })
-            .collect();
-        let (same, settled) = with_and_without_hidden_whole(&h, 0.4, false);
+        let (same, settled) = both_ways(&HIDDEN_WHOLE, &wave(6.0, 0.3, 0.4), 0.4, false);
         assert!(
             same,
             "settling hidden pieces changes the drawing or the silhouette"
@@ -3462,30 +3449,11 @@ mod one_side {
 
     proptest! {
         #![proptest_config(crate::proptest_config(256))]
-        /// Random wireframes: the same pieces and the same silhouette, segment numbers and
-        /// all, with hidden strip pieces settled without the sweep as with it.
-        #[test]
-        fn random_wireframes_are_the_same_without_the_hidden_whole_test(
-            rows in 2usize..8,
-            cols in 2usize..10,
-            coarse in any::<bool>(),
-            values in prop::collection::vec(-40i32..40, 80),
-            slant in prop::sample::select(vec![0.0, 0.25, 0.5, -0.5, 1.0, 3.0, -3.0]),
-        ) {
-            let h: Vec<Vec<f64>> = (0..rows)
-                .map(|j| (0..cols).map(|i| {
-                    let v = values[(j * cols + i) % values.len()];
-                    if coarse { (v / 10) as f64 } else { v as f64 * 0.137 }
-                }).collect())
-                .collect();
-            let (same, _) = with_and_without_hidden_whole(&h, slant, false);
-            prop_assert!(same, "settling hidden pieces changes the drawing or the silhouette");
-        }
-
         /// Random wireframes, heights from a few values (so that ties and touching bounds
         /// are common) or any: the same pieces and the same silhouette, segment numbers
-        /// and all, with the one-side steps as without them, and with the strip pieces
-        /// (left to right, right to left, or upright) through the single-segment path of
+        /// and all, with the one-side steps as without them, with hidden strip pieces
+        /// settled without the sweep as with it, and with the strip pieces (left to right,
+        /// right to left, or upright) through the single-segment path of
         /// [`Horizon::process_with`] as through its general loop.
         #[test]
         fn random_wireframes_are_the_same_by_either_path(
@@ -3502,8 +3470,11 @@ mod one_side {
                     if coarse { (v / 10) as f64 } else { v as f64 * 0.137 }
                 }).collect())
                 .collect();
-            let (same, _) = both_ways(&h, slant, want_hidden);
+            let (same, _) = both_ways(&ONE_SIDE, &h, slant, want_hidden);
             prop_assert!(same, "the one-side steps change the drawing or the silhouette");
+            // Hidden pieces are settled only where hidden runs are not wanted.
+            let (same, _) = both_ways(&HIDDEN_WHOLE, &h, slant, false);
+            prop_assert!(same, "settling hidden pieces changes the drawing or the silhouette");
             let single = wireframe_with(&h, slant, want_hidden, false);
             let general = wireframe_with(&h, slant, want_hidden, true);
             prop_assert_eq!(single, general);
