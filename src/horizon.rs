@@ -1128,9 +1128,10 @@ impl Horizon {
     /// every step of [`Horizon::merge_monotone`]'s sweep, with its strip: then the sweep
     /// draws nothing and writes every slab back as it was. Also where the segment lies
     /// deeper than shallow, into `deep`, as the sweep would note it. Read only: `false`
-    /// at the first step that the sweep would do otherwise, or where it would join two
-    /// slabs (a zero-width slab, one of more bands, a gap, two neighbours on the same
-    /// segments) — the sweep then does it all.
+    /// at the first step that the sweep would do otherwise, at a gap, or at a slab it
+    /// might not write back as it was (of zero width, of more bands, with crossed bounds,
+    /// or on the same segments as the slab before, which it would join) — the sweep then
+    /// does it all.
     fn hidden_whole(
         &self,
         line: &[DVec2],
