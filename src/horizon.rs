@@ -1354,13 +1354,11 @@ impl Horizon {
     }
 }
 
-/// The buffers of [`general_step`], the engine's own: where to split the interval, the
-/// bands' ends over it, the bands being assembled, and the hidden, grown and deep parts
-/// of the line (see [`Scratch`]).
 /// Which anchor joins the strip from page X `u` on, by its place in `anchors` (the first
 /// defined there, if any), and up to which page X that holds: the next vertex or first
 /// point of any anchor in `spans`. Moves `ks[n]` on to anchor n's segment at `u`.
-// Always inlined: called from the sweep's loop, a call costs a third again of the scan.
+// Always inlined: left to the compiler it was a call from the sweep's loop, 2.5 % of all
+// instructions at `tanh(50*x)` 200².
 #[inline(always)]
 fn active_anchor(
     anchors: &[AnchorIn],
@@ -1387,6 +1385,9 @@ fn active_anchor(
     (next, active)
 }
 
+/// The buffers of [`general_step`], the engine's own: where to split the interval, the
+/// bands' ends over it, the bands being assembled, and the hidden, grown and deep parts
+/// of the line (see [`Scratch`]).
 type GeneralScratch<'a> = (
     &'a mut Vec<f64>,
     &'a mut Vec<(Ends, Ends)>,
