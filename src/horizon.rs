@@ -1801,7 +1801,10 @@ fn united(
 /// Where the line segment `(u, v, pu, pv)` lies inside band `r` (bounds `(lu, lv, hu, hv)`
 /// over `[u, v]`) deeper than `depth` mm, perpendicular to either bound; `None` where it
 /// nowhere does over a stretch of positive length.
-#[inline]
+// Always inlined: left to the compiler it was a call on every inside step. Inlined, the
+// whole process took 0.8 % fewer instructions (smooth 300²) and 2.5 % fewer (spiky 100²),
+// 0.1 % more at `tanh(50*x)` 200² (cachegrind, one thread).
+#[inline(always)]
 fn deeper_than(
     r: &Rec,
     depth: f64,

@@ -1,0 +1,344 @@
+//! The speed floor of the lecture's floating horizon over the same lines: a measure for
+//! the engine's redesign, not a second engine.
+//!
+//! The silhouette is kept as one upper and one lower envelope, each a polyline over page
+//! X in a gap buffer, and every item (in the order horizon hands them to its engine) is
+//! merged into each over the union of the two sets of breakpoints, with exact crossings.
+//! That is what horizon's engine does where the silhouette is one band and ties do not
+//! arise; it leaves out the tolerance, the ties, the holes (several bands), the reaches,
+//! vertical runs and the page cut. So its drawn length is near horizon's on a smooth
+//! surface but not equal, and its time is a floor: what a one-band engine with separate
+//! envelopes could cost, against what horizon's engine costs on one thread.
+//!
+//! `RAYON_NUM_THREADS=1 cargo bench --bench floor [-- N [EXPR]]` prints both, three rounds,
+//! on one thread (with more, horizon's engine cuts the page in two and takes two). The
+//! engine's time is [`scene::remove_hidden`]'s, the collecting of paths included; the
+//! floor's includes measuring what it draws. `FLOOR_CHECK=1` instead checks the floor's
+//! merges against the definition of the envelope.
+
+use std::time::Instant;
+
+use glam::DVec2;
+use horizon::expr::Expression;
+use horizon::scene::{self, Items, Scene};
+
+/// One envelope: a polyline over page X (a jump is two vertices at one X), in a gap
+/// buffer: `left` up to the cursor in increasing X, `right` after it reversed.
+#[derive(Default)]
+struct Envelope {
+    left: Vec<DVec2>,
+    right: Vec<DVec2>,
+}
+
+impl Envelope {
+    /// Moves the cursor so that `left` holds the vertices with X below `a`.
+    fn seek(&mut self, a: f64) {
+        // Moved in blocks, as horizon's engine moves its slabs.
+        let keep = self.left.iter().rposition(|p| p.x < a).map_or(0, |i| i + 1);
+        self.right.extend(self.left.drain(keep..).rev());
+        let keep = self
+            .right
+            .iter()
+            .rposition(|p| p.x >= a)
+            .map_or(0, |i| i + 1);
+        self.left.extend(self.right.drain(keep..).rev());
+    }
+
+    /// The envelope's value at `x` between the cursor's neighbours, if defined there.
+    fn at_cursor(&self, x: f64) -> Option<f64> {
+        let r = *self.right.last()?;
+        if r.x == x {
+            return Some(r.y);
+        }
+        let l = *self.left.last()?;
+        Some(l.y + (r.y - l.y) * ((x - l.x) / (r.x - l.x)))
+    }
+
+    /// Merges the polyline `g` (X strictly increasing) as the upper envelope of both, and
+    /// adds to `seen` the page X intervals where `g` is above the envelope (or the
+    /// envelope is not defined).
+    fn merge(&mut self, g: &[DVec2], seen: &mut Vec<(f64, f64)>) {
+        let (a, b) = (g[0].x, g[g.len() - 1].x);
+        self.seek(a);
+        // The envelope's value just right of `s`, if defined there.
+        let mut es = self.at_cursor(a);
+        let (mut s, mut gs) = (a, g[0].y);
+        let mut above = es.is_none_or(|e| gs > e);
+        let mut since = a;
+        if above {
+            if let Some(e) = es {
+                self.left.push(DVec2::new(a, e));
+            }
+            self.left.push(g[0]);
+        }
+        let mut j = 1;
+        while s < b {
+            let gx = g[j].x;
+            let next = self.right.last().copied();
+            let ex = next.map_or(f64::INFINITY, |p| p.x);
+            let t = if gx < ex { gx } else { ex };
+            let gt = if t == gx {
+                g[j].y
+            } else {
+                let (p, q) = (g[j - 1], g[j]);
+                p.y + (q.y - p.y) * ((t - p.x) / (q.x - p.x))
+            };
+            match (es, next) {
+                (Some(e0), Some(r)) => {
+                    // Defined all over (s, t): a crossing if the order changes.
+                    let e1 = if r.x == t {
+                        r.y
+                    } else if t == s {
+                        e0
+                    } else {
+                        e0 + (r.y - e0) * ((t - s) / (r.x - s))
+                    };
+                    let now = gt > e1;
+                    if now != above {
+                        let (d0, d1) = (gs - e0, gt - e1);
+                        let r = d0 / (d0 - d1);
+                        let x = if r > 0.0 {
+                            (s + (t - s) * r.min(1.0)).min(t)
+                        } else {
+                            s
+                        };
+                        let y = if t > s {
+                            gs + (gt - gs) * ((x - s) / (t - s))
+                        } else {
+                            gs
+                        };
+                        self.left.push(DVec2::new(x, y));
+                        if above {
+                            seen.push((since, x));
+                        } else {
+                            since = x;
+                        }
+                        above = now;
+                    }
+                    es = Some(e1);
+                }
+                _ => {
+                    // Not defined over (s, t): `g` is all there is.
+                    if !above {
+                        self.left.push(DVec2::new(s, gs));
+                        since = s;
+                        above = true;
+                    }
+                }
+            }
+            if t == gx {
+                if above {
+                    self.left.push(g[j]);
+                }
+                j += 1;
+            }
+            if t == ex {
+                let r = self.right.pop().expect("an envelope vertex");
+                if es.is_none() {
+                    // The envelope starts here.
+                    if gt <= r.y {
+                        if !self.left.last().is_some_and(|p| p.x == t && p.y == gt) {
+                            self.left.push(DVec2::new(t, gt));
+                        }
+                        seen.push((since, t));
+                        above = false;
+                    }
+                }
+                if !above {
+                    self.left.push(r);
+                }
+                es = if self.right.is_empty() {
+                    None
+                } else {
+                    Some(r.y)
+                };
+            }
+            (s, gs) = (t, gt);
+        }
+        if above {
+            seen.push((since, b));
+            if let Some(e) = es {
+                self.left.push(DVec2::new(b, e));
+            }
+        }
+    }
+}
+
+/// The floor engine: the upper envelope, and the lower one with Y negated.
+#[derive(Default)]
+struct Floor {
+    hi: Envelope,
+    lo: Envelope,
+    neg: Vec<DVec2>,
+    run: Vec<DVec2>,
+    seen: Vec<(f64, f64)>,
+}
+
+impl Floor {
+    /// The drawn length of the items, and the most vertices held.
+    fn run(items: &Items) -> (f64, usize) {
+        let mut f = Floor::default();
+        let (mut drawn, mut peak) = (0.0, 0);
+        for item in items.iter() {
+            let pts = item.points;
+            // Runs of finite points in increasing X, as most of horizon's lines are; a line
+            // running the other way is turned round.
+            let mut run = std::mem::take(&mut f.run);
+            run.clear();
+            run.extend(pts.iter().copied().filter(|p| p.is_finite()));
+            if run.len() < 2 {
+                f.run = run;
+                continue;
+            }
+            if run[0].x > run[run.len() - 1].x {
+                run.reverse();
+            }
+            run.dedup_by(|b, a| b.x <= a.x);
+            if run.len() < 2 {
+                f.run = run;
+                continue;
+            }
+            f.seen.clear();
+            f.hi.merge(&run, &mut f.seen);
+            f.neg.clear();
+            f.neg.extend(run.iter().map(|p| DVec2::new(p.x, -p.y)));
+            let neg = std::mem::take(&mut f.neg);
+            f.lo.merge(&neg, &mut f.seen);
+            f.neg = neg;
+            if item.draw {
+                drawn += f
+                    .seen
+                    .iter()
+                    .map(|&(s, e)| length_over(&run, s, e))
+                    .sum::<f64>();
+            }
+            f.run = run;
+            let held = f.hi.left.len() + f.hi.right.len() + f.lo.left.len() + f.lo.right.len();
+            peak = peak.max(held);
+        }
+        (drawn, peak)
+    }
+}
+
+/// The length of the polyline `g` over page X `[s, e]`.
+fn length_over(g: &[DVec2], s: f64, e: f64) -> f64 {
+    let at = |p: DVec2, q: DVec2, x: f64| p + (q - p) * ((x - p.x) / (q.x - p.x));
+    // From the first segment that ends beyond `s`: a row has many seen stretches.
+    let first = g.partition_point(|p| p.x <= s).saturating_sub(1);
+    g[first..]
+        .windows(2)
+        .take_while(|w| w[0].x < e)
+        .filter(|w| w[1].x > s)
+        .map(|w| {
+            let p = if w[0].x < s { at(w[0], w[1], s) } else { w[0] };
+            let q = if w[1].x > e { at(w[0], w[1], e) } else { w[1] };
+            p.distance(q)
+        })
+        .sum()
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args()
+        .skip(1)
+        .filter(|a| a != "--bench")
+        .collect();
+    let n: usize = args.first().and_then(|a| a.parse().ok()).unwrap_or(1000);
+    let expr = args.get(1).map_or("sin(x)*cos(z)", |s| s.as_str());
+    let mut sc = Scene::new(Expression::parse(expr).expect("the expression parses"));
+    sc.grid = (n, n);
+    let prepared = scene::prepare(&sc).expect("the scene prepares");
+    let items = &prepared.items;
+    let segments = items.segments();
+    if std::env::var_os("FLOOR_CHECK").is_some() {
+        check(items);
+        return;
+    }
+    for round in 0..3 {
+        let t = Instant::now();
+        let (drawn, peak) = Floor::run(items);
+        let floor = t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        let (_, stats) = scene::remove_hidden(items, sc.tolerance);
+        let engine = t.elapsed().as_secs_f64();
+        println!(
+            "{expr} {n}² round {round}: floor {:.1} ms ({:.0} ns a segment, drawn {drawn:.1} mm, \
+             {peak} vertices), engine {:.1} ms ({:.0} ns a segment, drawn {:.1} mm)",
+            floor * 1e3,
+            floor * 1e9 / segments as f64,
+            engine * 1e3,
+            engine * 1e9 / segments as f64,
+            stats.drawn_length,
+        );
+    }
+}
+/// The envelope's vertices in order.
+fn all(e: &Envelope) -> Vec<DVec2> {
+    e.left.iter().chain(e.right.iter().rev()).copied().collect()
+}
+
+/// The largest value of the polyline `v` at `x` (over its segments and jumps there).
+fn value(v: &[DVec2], x: f64) -> Option<f64> {
+    let mut best: Option<f64> = None;
+    for w in v.windows(2) {
+        if w[0].x <= x && x <= w[1].x {
+            let y = if w[1].x == w[0].x {
+                w[0].y.max(w[1].y)
+            } else {
+                w[0].y + (w[1].y - w[0].y) * ((x - w[0].x) / (w[1].x - w[0].x))
+            };
+            best = Some(best.map_or(y, |b: f64| b.max(y)));
+        }
+    }
+    best
+}
+
+/// Checks each merge of the items into the upper envelope against its definition (the
+/// larger of the two at the middle of every interval between their vertices), and says
+/// where the first one misses (the lower envelope is the same code on negated values).
+fn check(items: &Items) {
+    let mut env = Envelope::default();
+    let mut seen = Vec::new();
+    for (i, item) in items.iter().enumerate() {
+        let mut run: Vec<DVec2> = item
+            .points
+            .iter()
+            .copied()
+            .filter(|p| p.is_finite())
+            .collect();
+        if run.len() < 2 {
+            continue;
+        }
+        if run[0].x > run[run.len() - 1].x {
+            run.reverse();
+        }
+        run.dedup_by(|b, a| b.x <= a.x);
+        if run.len() < 2 {
+            continue;
+        }
+        let before = all(&env);
+        seen.clear();
+        env.merge(&run, &mut seen);
+        let after = all(&env);
+        let sorted = after.windows(2).all(|w| w[0].x <= w[1].x);
+        let mut xs: Vec<f64> = before.iter().chain(&run).map(|p| p.x).collect();
+        xs.sort_by(f64::total_cmp);
+        let mids: Vec<f64> = xs.windows(2).map(|w| 0.5 * (w[0] + w[1])).collect();
+        for &x in mids.iter() {
+            let want = match (value(&before, x), value(&run, x)) {
+                (Some(a), Some(b)) => Some(a.max(b)),
+                (a, b) => a.or(b),
+            };
+            let got = value(&after, x);
+            let ok = match (want, got) {
+                (Some(a), Some(b)) => (a - b).abs() < 1e-6,
+                (None, None) => true,
+                _ => false,
+            };
+            if !ok || !sorted {
+                eprintln!("item {i} at page X {x}: want {want:?}, got {got:?}, sorted {sorted}");
+                std::process::exit(1);
+            }
+        }
+    }
+    eprintln!("all merges agree");
+}
