@@ -11,7 +11,9 @@
 //! envelopes could cost, against what horizon's engine costs on one thread.
 //!
 //! `RAYON_NUM_THREADS=1 cargo bench --bench floor [-- N [EXPR]]` prints both, three rounds,
-//! on one thread (with more, horizon's engine cuts the page in two and takes two). The
+//! on one thread (with more, horizon's engine cuts the page in two and takes two), and
+//! where horizon cuts the page (from 2¹⁸ item points), both again with two threads, the
+//! floor's halves on either side of the same cut. The
 //! engine's time is [`scene::remove_hidden`]'s, the collecting of paths included; the
 //! floor's includes measuring what it draws. `FLOOR_CHECK=1` instead checks the floor's
 //! merges against the definition of the envelope.
@@ -175,8 +177,9 @@ struct Floor {
 }
 
 impl Floor {
-    /// The drawn length of the items, and the most vertices held.
-    fn run(items: &Items) -> (f64, usize) {
+    /// The drawn length of the items, and the most vertices held: of their parts on one
+    /// side of page X `cut.0` (the right side, at and after it, if `cut.1`), if given.
+    fn run(items: &Items, cut: Option<(f64, bool)>) -> (f64, usize) {
         let mut f = Floor::default();
         let (mut drawn, mut peak) = (0.0, 0);
         for item in items.iter() {
@@ -194,6 +197,9 @@ impl Floor {
                 run.reverse();
             }
             run.dedup_by(|b, a| b.x <= a.x);
+            if let Some((c, right)) = cut {
+                clip(&mut run, c, right);
+            }
             if run.len() < 2 {
                 f.run = run;
                 continue;
@@ -217,6 +223,25 @@ impl Floor {
             peak = peak.max(held);
         }
         (drawn, peak)
+    }
+}
+
+/// Keeps the part of the run `g` (X increasing) before page X `c`, or at and after it if
+/// `right`, with the point where it crosses `c`.
+fn clip(g: &mut Vec<DVec2>, c: f64, right: bool) {
+    let k = g.partition_point(|p| p.x < c);
+    let at_c = (k > 0 && k < g.len()).then(|| {
+        let (p, q) = (g[k - 1], g[k]);
+        DVec2::new(c, p.y + (q.y - p.y) * ((c - p.x) / (q.x - p.x)))
+    });
+    if right {
+        g.drain(..k);
+        if let Some(p) = at_c.filter(|_| g[0].x > c) {
+            g.insert(0, p);
+        }
+    } else {
+        g.truncate(k);
+        g.extend(at_c);
     }
 }
 
@@ -253,9 +278,36 @@ fn main() {
         check(items);
         return;
     }
+    let cut = scene::cut_of(items);
     for round in 0..3 {
+        // Both sides of horizon's cut at once, each on a thread, as its engine runs them.
+        if let Some(c) = cut {
+            let t = Instant::now();
+            let drawn = std::thread::scope(|s| {
+                let left = s.spawn(|| Floor::run(items, Some((c, false))).0);
+                let right = Floor::run(items, Some((c, true))).0;
+                left.join().expect("the left side runs") + right
+            });
+            let floor = t.elapsed().as_secs_f64();
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(2)
+                .build()
+                .expect("a pool of two threads");
+            let t = Instant::now();
+            let (_, stats) = pool.install(|| scene::remove_hidden(items, sc.tolerance));
+            let engine = t.elapsed().as_secs_f64();
+            println!(
+                "{expr} {n}² round {round}, two threads: floor {:.1} ms ({:.0} ns a segment, \
+                 drawn {drawn:.1} mm), engine {:.1} ms ({:.0} ns a segment, drawn {:.1} mm)",
+                floor * 1e3,
+                floor * 1e9 / segments as f64,
+                engine * 1e3,
+                engine * 1e9 / segments as f64,
+                stats.drawn_length,
+            );
+        }
         let t = Instant::now();
-        let (drawn, peak) = Floor::run(items);
+        let (drawn, peak) = Floor::run(items, None);
         let floor = t.elapsed().as_secs_f64();
         let t = Instant::now();
         let (_, stats) = scene::remove_hidden(items, sc.tolerance);
