@@ -1,22 +1,29 @@
-//! The speed floor of the lecture's floating horizon over the same lines: a measure for
-//! the engine's redesign, not a second engine.
+//! The lecture's floating horizon, plainly, over the same lines as horizon's engine: the
+//! yardstick for a redesign of the engine, not a second engine.
 //!
 //! The silhouette is kept as one upper and one lower envelope, each a polyline over page
-//! X in a gap buffer, and every item (in the order horizon hands them to its engine) is
-//! merged into each over the union of the two sets of breakpoints, with exact crossings.
-//! That is what horizon's engine does where the silhouette is one band and ties do not
-//! arise; it leaves out the tolerance, the ties, the holes (several bands), the reaches,
-//! vertical runs and the page cut. So its drawn length is near horizon's on a smooth
-//! surface but not equal, and its time is a floor: what a one-band engine with separate
-//! envelopes could cost, against what horizon's engine costs on one thread.
+//! X (a jump is two vertices at one X) in a gap buffer. Every item, in the order horizon
+//! hands them to its engine, is merged into each envelope over the union of its vertices
+//! and the envelope's, with exact crossings, and what lies beyond an envelope is drawn.
+//! That is what horizon's engine does where the silhouette is one band and no ties arise;
+//! it leaves out the tolerance, the ties, the holes (several bands), the reaches, vertical
+//! runs and identifiers. So it draws a little more than horizon (ties twice), and its cost
+//! is what a plain one-band engine with separate envelopes costs — no lower bound.
 //!
-//! `RAYON_NUM_THREADS=1 cargo bench --bench floor [-- N [EXPR]]` prints both, three rounds,
-//! on one thread (with more, horizon's engine cuts the page in two and takes two), and
-//! where horizon cuts the page (from 2¹⁸ item points), both again with two threads, the
-//! floor's halves on either side of the same cut. The
-//! engine's time is [`scene::remove_hidden`]'s, the collecting of paths included; the
-//! floor's includes measuring what it draws. `FLOOR_CHECK=1` instead checks the floor's
-//! merges against the definition of the envelope.
+//! Each side of each envelope's gap buffer keeps, per block of [`BLOCK`] vertices, at
+//! most their least Y: a line below that over a block's X range passes the block in one
+//! move (`FLOOR_SKIP=0` turns that off; the drawing is the same).
+//!
+//! - `RAYON_NUM_THREADS=1 cargo bench --bench floor [-- N [EXPR]]`: both timed, three
+//!   rounds, on one thread, and where horizon cuts the page (from 2¹⁸ item points) both
+//!   again on two threads, the floor's halves on either side of the same cut. The
+//!   engine's time is [`scene::remove_hidden`]'s, the collecting of paths included; the
+//!   floor's includes measuring what it draws.
+//! - `FLOOR_MODE=floor`, `engine` or `prepare`: one pass of one of them (or only the
+//!   preparing) on this thread, for an instruction count under cachegrind; `floor` also
+//!   prints how many vertices the merges passed in blocks and one by one.
+//! - `FLOOR_CHECK=1`: checks every merge into the upper envelope against the envelope's
+//!   definition (the lower one is the same code on negated values).
 
 use std::time::Instant;
 
@@ -30,20 +37,76 @@ use horizon::scene::{self, Items, Scene};
 struct Envelope {
     left: Vec<DVec2>,
     right: Vec<DVec2>,
+    /// Per block of [`BLOCK`] vertices of `left` and of `right` (by index from the far
+    /// end), at most their least Y: a line below it over a block's X range passes it
+    /// without a step (see [`SKIP`]).
+    lmin: Vec<f64>,
+    rmin: Vec<f64>,
 }
+
+static SKIPPED: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+static STEPPED: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+
+/// Vertices per block of [`Envelope`]'s summaries.
+const BLOCK: usize = 32;
+
+/// Whether merges pass blocks of vertices a line is below all over in one move
+/// (`FLOOR_SKIP=0` turns it off, to compare).
+static SKIP: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
 
 impl Envelope {
     /// Moves the cursor so that `left` holds the vertices with X below `a`.
     fn seek(&mut self, a: f64) {
-        // Moved in blocks, as horizon's engine moves its slabs.
-        let keep = self.left.iter().rposition(|p| p.x < a).map_or(0, |i| i + 1);
-        self.right.extend(self.left.drain(keep..).rev());
+        while self.left.last().is_some_and(|p| p.x >= a) {
+            let p = self.left.pop().expect("checked");
+            self.push_right(p);
+        }
+        self.lmin.truncate(self.left.len().div_ceil(BLOCK));
         let keep = self
             .right
             .iter()
             .rposition(|p| p.x >= a)
             .map_or(0, |i| i + 1);
-        self.left.extend(self.right.drain(keep..).rev());
+        if keep < self.right.len() {
+            self.move_left(keep);
+        }
+    }
+
+    /// Moves `right`'s vertices from index `keep` on over to `left`. The block minima
+    /// are kept up as vertices come (a block that loses vertices keeps its minimum,
+    /// which is at most theirs still).
+    fn move_left(&mut self, keep: usize) {
+        while self.right.len() > keep {
+            let p = self.right.pop().expect("checked");
+            self.push_left(p);
+        }
+        self.rmin.truncate(self.right.len().div_ceil(BLOCK));
+    }
+
+    fn push_right(&mut self, p: DVec2) {
+        if self.right.len().is_multiple_of(BLOCK) {
+            self.rmin.push(p.y);
+        } else if let Some(m) = self.rmin.last_mut() {
+            *m = m.min(p.y);
+        }
+        self.right.push(p);
+    }
+
+    fn push_left(&mut self, p: DVec2) {
+        if self.left.len().is_multiple_of(BLOCK) {
+            self.lmin.push(p.y);
+        } else if let Some(m) = self.lmin.last_mut() {
+            *m = m.min(p.y);
+        }
+        self.left.push(p);
+    }
+
+    fn pop_right(&mut self) -> DVec2 {
+        let r = self.right.pop().expect("an envelope vertex");
+        if self.right.len().is_multiple_of(BLOCK) {
+            self.rmin.pop();
+        }
+        r
     }
 
     /// The envelope's value at `x` between the cursor's neighbours, if defined there.
@@ -69,12 +132,57 @@ impl Envelope {
         let mut since = a;
         if above {
             if let Some(e) = es {
-                self.left.push(DVec2::new(a, e));
+                self.push_left(DVec2::new(a, e));
             }
-            self.left.push(g[0]);
+            self.push_left(g[0]);
         }
         let mut j = 1;
+        let skip = *SKIP.get_or_init(|| std::env::var("FLOOR_SKIP").as_deref() != Ok("0"));
+        // Where to try a skip again after one failed: past the block it failed on.
+        let mut retry = f64::NEG_INFINITY;
         while s < b {
+            // A block of vertices ahead that `g` is below all over: passed in one move.
+            if skip && !above && s >= retry && !self.right.is_empty() {
+                if let Some(e) = es {
+                    let k = (self.right.len() - 1) / BLOCK;
+                    let far = self.right[k * BLOCK];
+                    let low = if e < self.rmin[k] { e } else { self.rmin[k] };
+                    if far.x <= b && far.x > s {
+                        let mut jj = j;
+                        let mut top = gs;
+                        while g[jj].x < far.x {
+                            top = top.max(g[jj].y);
+                            jj += 1;
+                        }
+                        top = top.max(g[jj].y);
+                        if top < low {
+                            SKIPPED.fetch_add(
+                                self.right.len() - k * BLOCK,
+                                std::sync::atomic::Ordering::Relaxed,
+                            );
+                            self.move_left(k * BLOCK);
+                            let (p, q) = (g[jj - 1], g[jj]);
+                            gs = if q.x == far.x {
+                                q.y
+                            } else {
+                                p.y + (q.y - p.y) * ((far.x - p.x) / (q.x - p.x))
+                            };
+                            j = if q.x == far.x { jj + 1 } else { jj };
+                            s = far.x;
+                            es = if self.right.is_empty() {
+                                None
+                            } else {
+                                Some(far.y)
+                            };
+                            if j >= g.len() {
+                                break;
+                            }
+                            continue;
+                        }
+                    }
+                    retry = far.x;
+                }
+            }
             let gx = g[j].x;
             let next = self.right.last().copied();
             let ex = next.map_or(f64::INFINITY, |p| p.x);
@@ -109,7 +217,7 @@ impl Envelope {
                         } else {
                             gs
                         };
-                        self.left.push(DVec2::new(x, y));
+                        self.push_left(DVec2::new(x, y));
                         if above {
                             seen.push((since, x));
                         } else {
@@ -122,7 +230,7 @@ impl Envelope {
                 _ => {
                     // Not defined over (s, t): `g` is all there is.
                     if !above {
-                        self.left.push(DVec2::new(s, gs));
+                        self.push_left(DVec2::new(s, gs));
                         since = s;
                         above = true;
                     }
@@ -130,24 +238,25 @@ impl Envelope {
             }
             if t == gx {
                 if above {
-                    self.left.push(g[j]);
+                    self.push_left(g[j]);
                 }
                 j += 1;
             }
             if t == ex {
-                let r = self.right.pop().expect("an envelope vertex");
+                let r = self.pop_right();
+                STEPPED.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
                 if es.is_none() {
                     // The envelope starts here.
                     if gt <= r.y {
                         if !self.left.last().is_some_and(|p| p.x == t && p.y == gt) {
-                            self.left.push(DVec2::new(t, gt));
+                            self.push_left(DVec2::new(t, gt));
                         }
                         seen.push((since, t));
                         above = false;
                     }
                 }
                 if !above {
-                    self.left.push(r);
+                    self.push_left(r);
                 }
                 es = if self.right.is_empty() {
                     None
@@ -160,7 +269,7 @@ impl Envelope {
         if above {
             seen.push((since, b));
             if let Some(e) = es {
-                self.left.push(DVec2::new(b, e));
+                self.push_left(DVec2::new(b, e));
             }
         }
     }
@@ -279,6 +388,32 @@ fn main() {
         return;
     }
     let cut = scene::cut_of(items);
+    // One pass of one of them, on this thread, for an instruction count (less that of
+    // `prepare`, which only prepares).
+    match std::env::var("FLOOR_MODE").as_deref() {
+        Ok("prepare") => return,
+        Ok("engine") => {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(1)
+                .build()
+                .expect("a pool of one thread");
+            let (_, stats) = pool.install(|| scene::remove_hidden(items, sc.tolerance));
+            println!("{expr} {n}²: engine drew {:.1} mm", stats.drawn_length);
+            return;
+        }
+        _ => {}
+    }
+    if std::env::var("FLOOR_MODE").as_deref() == Ok("floor") {
+        let (drawn, peak) = Floor::run(items, None);
+        let o = std::sync::atomic::Ordering::Relaxed;
+        println!(
+            "{expr} {n}²: floor drew {drawn:.1} mm, held {peak} vertices; it passed {} \
+             vertices in blocks, {} one by one",
+            SKIPPED.load(o),
+            STEPPED.load(o)
+        );
+        return;
+    }
     for round in 0..3 {
         // Both sides of horizon's cut at once, each on a thread, as its engine runs them.
         if let Some(c) = cut {
