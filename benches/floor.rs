@@ -119,22 +119,26 @@ impl Envelope {
         Some(l.y + (r.y - l.y) * ((x - l.x) / (r.x - l.x)))
     }
 
-    /// Merges the polyline `g` (X strictly increasing) as the upper envelope of both, and
-    /// adds to `seen` the page X intervals where `g` is above the envelope (or the
-    /// envelope is not defined).
-    fn merge(&mut self, g: &[DVec2], seen: &mut Vec<(f64, f64)>) {
-        let (a, b) = (g[0].x, g[g.len() - 1].x);
+    /// Merges the polyline `line` (X strictly increasing), its Y times `sign` (1 or −1),
+    /// as the upper envelope of both, and adds to `seen` the page X intervals where it is
+    /// above the envelope (or the envelope is not defined).
+    fn merge(&mut self, line: &[DVec2], sign: f64, seen: &mut Vec<(f64, f64)>) {
+        // The line's points with Y times `sign` (exactly), so the lower envelope is the
+        // upper one of negated values.
+        let g = |j: usize| DVec2::new(line[j].x, sign * line[j].y);
+        let n = line.len();
+        let (a, b) = (g(0).x, line[n - 1].x);
         self.seek(a);
         // The envelope's value just right of `s`, if defined there.
         let mut es = self.at_cursor(a);
-        let (mut s, mut gs) = (a, g[0].y);
+        let (mut s, mut gs) = (a, g(0).y);
         let mut above = es.is_none_or(|e| gs > e);
         let mut since = a;
         if above {
             if let Some(e) = es {
                 self.push_left(DVec2::new(a, e));
             }
-            self.push_left(g[0]);
+            self.push_left(g(0));
         }
         let mut j = 1;
         let skip = *SKIP.get_or_init(|| std::env::var("FLOOR_SKIP").as_deref() != Ok("0"));
@@ -150,18 +154,18 @@ impl Envelope {
                     if far.x <= b && far.x > s {
                         let mut jj = j;
                         let mut top = gs;
-                        while g[jj].x < far.x {
-                            top = top.max(g[jj].y);
+                        while g(jj).x < far.x {
+                            top = top.max(g(jj).y);
                             jj += 1;
                         }
-                        top = top.max(g[jj].y);
+                        top = top.max(g(jj).y);
                         if top < low {
                             SKIPPED.fetch_add(
                                 self.right.len() - k * BLOCK,
                                 std::sync::atomic::Ordering::Relaxed,
                             );
                             self.move_left(k * BLOCK);
-                            let (p, q) = (g[jj - 1], g[jj]);
+                            let (p, q) = (g(jj - 1), g(jj));
                             gs = if q.x == far.x {
                                 q.y
                             } else {
@@ -174,7 +178,7 @@ impl Envelope {
                             } else {
                                 Some(far.y)
                             };
-                            if j >= g.len() {
+                            if j >= n {
                                 break;
                             }
                             continue;
@@ -183,14 +187,14 @@ impl Envelope {
                     retry = far.x;
                 }
             }
-            let gx = g[j].x;
+            let gx = g(j).x;
             let next = self.right.last().copied();
             let ex = next.map_or(f64::INFINITY, |p| p.x);
             let t = if gx < ex { gx } else { ex };
             let gt = if t == gx {
-                g[j].y
+                g(j).y
             } else {
-                let (p, q) = (g[j - 1], g[j]);
+                let (p, q) = (g(j - 1), g(j));
                 p.y + (q.y - p.y) * ((t - p.x) / (q.x - p.x))
             };
             match (es, next) {
@@ -238,7 +242,7 @@ impl Envelope {
             }
             if t == gx {
                 if above {
-                    self.push_left(g[j]);
+                    self.push_left(g(j));
                 }
                 j += 1;
             }
@@ -280,7 +284,6 @@ impl Envelope {
 struct Floor {
     hi: Envelope,
     lo: Envelope,
-    neg: Vec<DVec2>,
     run: Vec<DVec2>,
     seen: Vec<(f64, f64)>,
 }
@@ -314,12 +317,8 @@ impl Floor {
                 continue;
             }
             f.seen.clear();
-            f.hi.merge(&run, &mut f.seen);
-            f.neg.clear();
-            f.neg.extend(run.iter().map(|p| DVec2::new(p.x, -p.y)));
-            let neg = std::mem::take(&mut f.neg);
-            f.lo.merge(&neg, &mut f.seen);
-            f.neg = neg;
+            f.hi.merge(&run, 1.0, &mut f.seen);
+            f.lo.merge(&run, -1.0, &mut f.seen);
             if item.draw {
                 drawn += f
                     .seen
@@ -504,7 +503,7 @@ fn check(items: &Items) {
         }
         let before = all(&env);
         seen.clear();
-        env.merge(&run, &mut seen);
+        env.merge(&run, 1.0, &mut seen);
         let after = all(&env);
         let sorted = after.windows(2).all(|w| w[0].x <= w[1].x);
         let mut xs: Vec<f64> = before.iter().chain(&run).map(|p| p.x).collect();
