@@ -42,10 +42,10 @@ struct Envelope {
     /// without a step (see [`SKIP`]).
     lmin: Vec<f64>,
     rmin: Vec<f64>,
+    /// Vertices the merges passed in blocks, and one by one.
+    skipped: usize,
+    stepped: usize,
 }
-
-static SKIPPED: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
-static STEPPED: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
 
 /// Vertices per block of [`Envelope`]'s summaries.
 const BLOCK: usize = 32;
@@ -160,10 +160,7 @@ impl Envelope {
                         }
                         top = top.max(g(jj).y);
                         if top < low {
-                            SKIPPED.fetch_add(
-                                self.right.len() - k * BLOCK,
-                                std::sync::atomic::Ordering::Relaxed,
-                            );
+                            self.skipped += self.right.len() - k * BLOCK;
                             self.move_left(k * BLOCK);
                             let (p, q) = (g(jj - 1), g(jj));
                             gs = if q.x == far.x {
@@ -248,7 +245,7 @@ impl Envelope {
             }
             if t == ex {
                 let r = self.pop_right();
-                STEPPED.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                self.stepped += 1;
                 if es.is_none() {
                     // The envelope starts here.
                     if gt <= r.y {
@@ -289,26 +286,15 @@ struct Floor {
 }
 
 impl Floor {
-    /// The drawn length of the items, and the most vertices held: of their parts on one
-    /// side of page X `cut.0` (the right side, at and after it, if `cut.1`), if given.
-    fn run(items: &Items, cut: Option<(f64, bool)>) -> (f64, usize) {
+    /// The drawn length of the items, the most vertices held, and the vertices passed in
+    /// blocks and one by one: of the items' parts on one side of page X `cut.0` (the right
+    /// side, at and after it, if `cut.1`), if given.
+    fn run(items: &Items, cut: Option<(f64, bool)>) -> (f64, usize, [usize; 2]) {
         let mut f = Floor::default();
         let (mut drawn, mut peak) = (0.0, 0);
         for item in items.iter() {
-            let pts = item.points;
-            // Runs of finite points in increasing X, as most of horizon's lines are; a line
-            // running the other way is turned round.
             let mut run = std::mem::take(&mut f.run);
-            run.clear();
-            run.extend(pts.iter().copied().filter(|p| p.is_finite()));
-            if run.len() < 2 {
-                f.run = run;
-                continue;
-            }
-            if run[0].x > run[run.len() - 1].x {
-                run.reverse();
-            }
-            run.dedup_by(|b, a| b.x <= a.x);
+            as_run(item.points, &mut run);
             if let Some((c, right)) = cut {
                 clip(&mut run, c, right);
             }
@@ -330,8 +316,21 @@ impl Floor {
             let held = f.hi.left.len() + f.hi.right.len() + f.lo.left.len() + f.lo.right.len();
             peak = peak.max(held);
         }
-        (drawn, peak)
+        let passed = [f.hi.skipped + f.lo.skipped, f.hi.stepped + f.lo.stepped];
+        (drawn, peak, passed)
     }
+}
+
+/// The finite points of `pts` into `run`, in increasing X (a line running the other way
+/// turned round, as most of horizon's lines are monotone), a point at or before the X of
+/// the one before it left out.
+fn as_run(pts: &[DVec2], run: &mut Vec<DVec2>) {
+    run.clear();
+    run.extend(pts.iter().copied().filter(|p| p.is_finite()));
+    if run.len() >= 2 && run[0].x > run[run.len() - 1].x {
+        run.reverse();
+    }
+    run.dedup_by(|b, a| b.x <= a.x);
 }
 
 /// Keeps the part of the run `g` (X increasing) before page X `c`, or at and after it if
@@ -400,18 +399,15 @@ fn main() {
             println!("{expr} {n}²: engine drew {:.1} mm", stats.drawn_length);
             return;
         }
+        Ok("floor") => {
+            let (drawn, peak, [blocks, steps]) = Floor::run(items, None);
+            println!(
+                "{expr} {n}²: floor drew {drawn:.1} mm, held {peak} vertices; it passed \
+                 {blocks} vertices in blocks, {steps} one by one"
+            );
+            return;
+        }
         _ => {}
-    }
-    if std::env::var("FLOOR_MODE").as_deref() == Ok("floor") {
-        let (drawn, peak) = Floor::run(items, None);
-        let o = std::sync::atomic::Ordering::Relaxed;
-        println!(
-            "{expr} {n}²: floor drew {drawn:.1} mm, held {peak} vertices; it passed {} \
-             vertices in blocks, {} one by one",
-            SKIPPED.load(o),
-            STEPPED.load(o)
-        );
-        return;
     }
     for round in 0..3 {
         // Both sides of horizon's cut at once, each on a thread, as its engine runs them.
@@ -441,7 +437,7 @@ fn main() {
             );
         }
         let t = Instant::now();
-        let (drawn, peak) = Floor::run(items, None);
+        let (drawn, peak, _) = Floor::run(items, None);
         let floor = t.elapsed().as_secs_f64();
         let t = Instant::now();
         let (_, stats) = scene::remove_hidden(items, sc.tolerance);
@@ -484,20 +480,9 @@ fn value(v: &[DVec2], x: f64) -> Option<f64> {
 fn check(items: &Items) {
     let mut env = Envelope::default();
     let mut seen = Vec::new();
+    let mut run = Vec::new();
     for (i, item) in items.iter().enumerate() {
-        let mut run: Vec<DVec2> = item
-            .points
-            .iter()
-            .copied()
-            .filter(|p| p.is_finite())
-            .collect();
-        if run.len() < 2 {
-            continue;
-        }
-        if run[0].x > run[run.len() - 1].x {
-            run.reverse();
-        }
-        run.dedup_by(|b, a| b.x <= a.x);
+        as_run(item.points, &mut run);
         if run.len() < 2 {
             continue;
         }
