@@ -10,9 +10,9 @@
 //! runs and identifiers. So it draws a little more than horizon (ties twice), and its cost
 //! is what a plain one-band engine with separate envelopes costs — no lower bound.
 //!
-//! Each side of each envelope's gap buffer keeps, per block of [`BLOCK`] vertices, at
-//! most their least Y: a line below that over a block's X range passes the block in one
-//! move (`FLOOR_SKIP=0` turns that off; the drawing is the same).
+//! The part of each envelope's gap buffer after the cursor keeps, per block of [`BLOCK`]
+//! vertices, at most their least Y: a line below that over a block's X range passes the
+//! block in one move (`FLOOR_SKIP=0` turns that off; the drawing is the same).
 //!
 //! - `RAYON_NUM_THREADS=1 cargo bench --bench floor [-- N [EXPR]]`: both timed, three
 //!   rounds, on one thread, and where horizon cuts the page (from 2¹⁸ item points) both
@@ -37,10 +37,10 @@ use horizon::scene::{self, Items, Scene};
 struct Envelope {
     left: Vec<DVec2>,
     right: Vec<DVec2>,
-    /// Per block of [`BLOCK`] vertices of `left` and of `right` (by index from the far
-    /// end), at most their least Y: a line below it over a block's X range passes it
-    /// without a step (see [`SKIP`]).
-    lmin: Vec<f64>,
+    /// Per block of [`BLOCK`] vertices of `right` (by index from the far end), at most
+    /// their least Y: a line below it over a block's X range passes it without a step
+    /// (see [`SKIP`]). Only what lies ahead of the cursor is skipped, so `left` needs none:
+    /// its vertices get theirs as they come back to `right`.
     rmin: Vec<f64>,
     /// Vertices the merges passed in blocks, and one by one.
     skipped: usize,
@@ -61,7 +61,6 @@ impl Envelope {
             let p = self.left.pop().expect("checked");
             self.push_right(p);
         }
-        self.lmin.truncate(self.left.len().div_ceil(BLOCK));
         let keep = self
             .right
             .iter()
@@ -72,14 +71,10 @@ impl Envelope {
         }
     }
 
-    /// Moves `right`'s vertices from index `keep` on over to `left`. The block minima
-    /// are kept up as vertices come (a block that loses vertices keeps its minimum,
-    /// which is at most theirs still).
+    /// Moves `right`'s vertices from index `keep` on over to `left`. (A block that loses
+    /// vertices keeps its minimum, which is at most theirs still.)
     fn move_left(&mut self, keep: usize) {
-        while self.right.len() > keep {
-            let p = self.right.pop().expect("checked");
-            self.push_left(p);
-        }
+        self.left.extend(self.right.drain(keep..).rev());
         self.rmin.truncate(self.right.len().div_ceil(BLOCK));
     }
 
@@ -90,15 +85,6 @@ impl Envelope {
             *m = m.min(p.y);
         }
         self.right.push(p);
-    }
-
-    fn push_left(&mut self, p: DVec2) {
-        if self.left.len().is_multiple_of(BLOCK) {
-            self.lmin.push(p.y);
-        } else if let Some(m) = self.lmin.last_mut() {
-            *m = m.min(p.y);
-        }
-        self.left.push(p);
     }
 
     fn pop_right(&mut self) -> DVec2 {
@@ -136,9 +122,9 @@ impl Envelope {
         let mut since = a;
         if above {
             if let Some(e) = es {
-                self.push_left(DVec2::new(a, e));
+                self.left.push(DVec2::new(a, e));
             }
-            self.push_left(g(0));
+            self.left.push(g(0));
         }
         let mut j = 1;
         let skip = *SKIP.get_or_init(|| std::env::var("FLOOR_SKIP").as_deref() != Ok("0"));
@@ -218,7 +204,7 @@ impl Envelope {
                         } else {
                             gs
                         };
-                        self.push_left(DVec2::new(x, y));
+                        self.left.push(DVec2::new(x, y));
                         if above {
                             seen.push((since, x));
                         } else {
@@ -231,7 +217,7 @@ impl Envelope {
                 _ => {
                     // Not defined over (s, t): `g` is all there is.
                     if !above {
-                        self.push_left(DVec2::new(s, gs));
+                        self.left.push(DVec2::new(s, gs));
                         since = s;
                         above = true;
                     }
@@ -239,7 +225,7 @@ impl Envelope {
             }
             if t == gx {
                 if above {
-                    self.push_left(g(j));
+                    self.left.push(g(j));
                 }
                 j += 1;
             }
@@ -250,14 +236,14 @@ impl Envelope {
                     // The envelope starts here.
                     if gt <= r.y {
                         if !self.left.last().is_some_and(|p| p.x == t && p.y == gt) {
-                            self.push_left(DVec2::new(t, gt));
+                            self.left.push(DVec2::new(t, gt));
                         }
                         seen.push((since, t));
                         above = false;
                     }
                 }
                 if !above {
-                    self.push_left(r);
+                    self.left.push(r);
                 }
                 es = if self.right.is_empty() {
                     None
@@ -270,7 +256,7 @@ impl Envelope {
         if above {
             seen.push((since, b));
             if let Some(e) = es {
-                self.push_left(DVec2::new(b, e));
+                self.left.push(DVec2::new(b, e));
             }
         }
     }
