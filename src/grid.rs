@@ -248,21 +248,30 @@ fn order_stats(v: &mut [f64]) -> Stats {
 
 /// The lesser of two values in the total order (`a` if they are equal there), so
 /// that no NaN is swallowed and −0 and +0 are told apart whatever the grouping.
+#[inline]
 pub(crate) fn total_min(a: f64, b: f64) -> f64 {
-    if b.total_cmp(&a).is_lt() {
+    // Distinct numbers are ordered as numbers; only equal ones (±0) and NaNs need the
+    // total order, which costs a few integer steps more on every call (millions per plot).
+    if b < a {
         b
-    } else {
+    } else if a < b || !b.total_cmp(&a).is_lt() {
         a
+    } else {
+        b
     }
 }
 
 /// The greater of two values in the total order (`a` if they are equal there), so
 /// that no NaN is swallowed and −0 and +0 are told apart whatever the grouping.
+#[inline]
 pub(crate) fn total_max(a: f64, b: f64) -> f64 {
-    if b.total_cmp(&a).is_gt() {
+    // As in `total_min`.
+    if b > a {
         b
-    } else {
+    } else if a > b || !b.total_cmp(&a).is_gt() {
         a
+    } else {
+        b
     }
 }
 
@@ -512,6 +521,7 @@ impl<'a, F: FnMut(f64) -> f64, P: Fn(f64, f64) -> DVec2> Tracer<'a, F, P> {
         (self.page)(t, y)
     }
 
+    #[inline]
     fn push(&mut self, p: DVec2) {
         if self.out.last() != Some(&p) {
             self.out.push(p);
@@ -560,6 +570,9 @@ impl<'a, F: FnMut(f64) -> f64, P: Fn(f64, f64) -> DVec2> Tracer<'a, F, P> {
     /// the result is that of [`Tracer::segment`], the page map being pure. Whoever
     /// watches the calls of `page` (for values out of some range, say) must look at the
     /// kept ends itself.
+    // Inlined for its first test alone, which a dense lattice passes at nearly every
+    // interval (a million at 1000²): the rest is out of line in `segment_known`.
+    #[inline(always)]
     pub fn segment_at(
         &mut self,
         (ta, ya, pa): (f64, f64, DVec2),
@@ -571,6 +584,17 @@ impl<'a, F: FnMut(f64) -> f64, P: Fn(f64, f64) -> DVec2> Tracer<'a, F, P> {
             self.take_straight(pb, bend);
             return;
         }
+        self.segment_known((ta, ya, pa), (tb, yb, pb), bend);
+    }
+
+    /// [`Tracer::segment_at`] past its first test.
+    #[inline(never)]
+    fn segment_known(
+        &mut self,
+        (ta, ya, pa): (f64, f64, DVec2),
+        (tb, yb, pb): (f64, f64, DVec2),
+        bend: f64,
+    ) {
         self.known = [
             self.clip.keeps(ya).then_some((ta, ya, pa)),
             self.clip.keeps(yb).then_some((tb, yb, pb)),
@@ -772,7 +796,14 @@ pub fn second_difference(page: impl Fn(usize) -> DVec2, n: usize, i: usize) -> f
     if i == 0 || i + 1 >= n {
         return f64::INFINITY;
     }
-    let d = page(i - 1) - 2.0 * page(i) + page(i + 1);
+    second_of(page(i - 1), page(i), page(i + 1))
+}
+
+/// The length of the second difference `a − 2·b + c` of three page points in a row,
+/// infinite where it is not finite: [`second_difference`] away from a line's ends.
+#[inline]
+pub fn second_of(a: DVec2, b: DVec2, c: DVec2) -> f64 {
+    let d = a - 2.0 * b + c;
     if d.is_finite() {
         d.length()
     } else {
@@ -809,6 +840,41 @@ pub fn distance_to_segment(p: DVec2, a: DVec2, b: DVec2) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn total_min_and_max_follow_the_total_order() {
+        let values = [
+            0.0,
+            -0.0,
+            1.0,
+            -1.0,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+            -f64::NAN,
+            f64::MIN_POSITIVE,
+            -f64::MIN_POSITIVE / 4.0,
+            1e300,
+        ];
+        for a in values {
+            for b in values {
+                let lt = b.total_cmp(&a).is_lt();
+                let gt = b.total_cmp(&a).is_gt();
+                let min = if lt { b } else { a };
+                let max = if gt { b } else { a };
+                assert_eq!(
+                    total_min(a, b).to_bits(),
+                    min.to_bits(),
+                    "min({a:?}, {b:?})"
+                );
+                assert_eq!(
+                    total_max(a, b).to_bits(),
+                    max.to_bits(),
+                    "max({a:?}, {b:?})"
+                );
+            }
+        }
+    }
 
     /// Values with ties, signed zeros, infinities and a wide range, from a seed.
     fn awkward_values(seed: u64, n: usize) -> Vec<f64> {

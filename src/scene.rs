@@ -708,7 +708,6 @@ struct Seconds {
 ///   its own estimate bounds the silhouette, which either family's lines trace.
 fn sags(page: &[DVec2], nx: usize, nz: usize) -> (f64, f64, Seconds) {
     use rayon::prelude::*;
-    let at = |i: usize, j: usize| page[j * nx + i];
     let mut seconds = Seconds {
         along_x: vec![0.0; nx * nz],
         along_z: vec![0.0; nx * nz],
@@ -720,9 +719,19 @@ fn sags(page: &[DVec2], nx: usize, nz: usize) -> (f64, f64, Seconds) {
         .enumerate()
         .map(|(j, (row_x, row_z))| {
             let (mut wx, mut wz): (f64, f64) = (0.0, 0.0);
+            // Row slices rather than `at`: its index arithmetic and bounds checks cost more
+            // than the differences (a million points at 1000²).
+            let row = |j: usize| &page[j * nx..(j + 1) * nx];
+            let cur = row(j);
+            // The rows either side, where both are (across the rows, the second
+            // difference needs both).
+            let around = (j > 0 && j + 1 < nz).then(|| (row(j - 1), row(j + 1)));
             for i in 0..nx {
-                let dx = grid::second_difference(|i| at(i, j), nx, i);
-                let dz = grid::second_difference(|j| at(i, j), nz, j);
+                let dx = grid::second_difference(|i| cur[i], nx, i);
+                let dz = match around {
+                    Some((prev, next)) => grid::second_of(prev[i], cur[i], next[i]),
+                    None => f64::INFINITY,
+                };
                 (row_x[i], row_z[i]) = (dx, dz);
                 // The chord sags of the crossing lines (infinite at the ends: not seen).
                 if (dx / 8.0).is_finite() {
@@ -732,19 +741,15 @@ fn sags(page: &[DVec2], nx: usize, nz: usize) -> (f64, f64, Seconds) {
                     wz = wz.max(dz / 8.0);
                 }
             }
-            if j == 0 || j + 1 >= nz {
+            let Some((prev, next)) = around else {
                 return (wx, wz);
-            }
+            };
             for i in 1..nx.saturating_sub(1) {
-                let c = at(i, j);
-                let (px, pz) = (
-                    0.5 * (at(i + 1, j) - at(i - 1, j)),
-                    0.5 * (at(i, j + 1) - at(i, j - 1)),
-                );
-                let dxx = at(i - 1, j) - 2.0 * c + at(i + 1, j);
-                let dzz = at(i, j - 1) - 2.0 * c + at(i, j + 1);
-                let dxz = 0.25
-                    * (at(i + 1, j + 1) - at(i + 1, j - 1) - at(i - 1, j + 1) + at(i - 1, j - 1));
+                let c = cur[i];
+                let (px, pz) = (0.5 * (cur[i + 1] - cur[i - 1]), 0.5 * (next[i] - prev[i]));
+                let dxx = cur[i - 1] - 2.0 * c + cur[i + 1];
+                let dzz = prev[i] - 2.0 * c + next[i];
+                let dxz = 0.25 * (next[i + 1] - prev[i + 1] - next[i - 1] + prev[i - 1]);
                 let dot = px.dot(pz);
                 if let Some(v) = envelope_sag(pz, px, dxx, dzz, dxz, dot) {
                     wx = wx.max(v);
@@ -1092,6 +1097,48 @@ struct Traced {
     beyond: Option<(f64, f64)>,
 }
 
+/// Widens `beyond`, the range of the kept values found outside `extent`, by `y` if it
+/// lies outside (a value not kept must not be given).
+#[inline(always)]
+fn note_beyond(beyond: &mut Option<(f64, f64)>, (lo, hi): (f64, f64), y: f64) {
+    if y < lo || y > hi {
+        let (l, h) = beyond.unwrap_or((y, y));
+        *beyond = Some((l.min(y), h.max(y)));
+    }
+}
+
+/// One lattice line as tracing reads it: its point t is entry `base + t·stride` of the
+/// lattice's values, page points and second differences.
+struct LatticeLine<'s> {
+    /// Positions along the line.
+    along: &'s [(f64, Option<usize>)],
+    ys: &'s [f64],
+    page: &'s [DVec2],
+    /// The second differences along the line's family, if worked out already.
+    seconds: Option<&'s [f64]>,
+    base: usize,
+    stride: usize,
+}
+
+impl LatticeLine<'_> {
+    /// Point t: its position along the line, its value and its page point.
+    #[inline(always)]
+    fn sample(&self, t: usize) -> (f64, f64, DVec2) {
+        let i = self.base + t * self.stride;
+        (self.along[t].0, self.ys[i], self.page[i])
+    }
+
+    /// The sag the samples predict for interval (i, i + 1) ([`grid::predicted_sag`]).
+    #[inline(always)]
+    fn bend(&self, i: usize) -> f64 {
+        let n = self.along.len();
+        match self.seconds {
+            Some(table) => grid::predicted_sag_of(|t| table[self.base + t * self.stride], n, i),
+            None => grid::predicted_sag(|t| self.page[self.base + t * self.stride], n, i),
+        }
+    }
+}
+
 /// Evaluations of f an interval that every line and piece may spend refining at least in
 /// the first pass of the scene's budget (`Budget`): depth 0 and 1 of an interval cost
 /// 2 + 6.
@@ -1221,39 +1268,77 @@ impl Lines3<'_> {
         (out, t)
     }
 
-    /// [`Lines3::trace`] into `out`, which must be empty (the tracer compares each point
-    /// with the one before).
-    fn trace_into(&self, (f, k, t0, t1): Job, budget: usize, out: &mut Vec<DVec2>) -> Traced {
-        debug_assert!(out.is_empty(), "the tracer starts a fresh line");
-        let c = self.positions(f)[k].0;
-        let along = self.positions(f.other());
-        let expr = &self.scene.expression;
-        let proj = self.proj;
-        let (ylo, yhi) = self.y_extent;
-        let beyond: std::cell::Cell<Option<(f64, f64)>> = std::cell::Cell::new(None);
-        let note = |y: f64| {
-            if y < ylo || y > yhi {
-                let (lo, hi) = beyond.get().unwrap_or((y, y));
-                beyond.set(Some((lo.min(y), hi.max(y))));
-            }
-        };
-        let n = along.len();
-        // Point t of the line is entry `base + t·stride` of the lattice's values, page
-        // points and second differences.
+    /// Line `k` of family `f` as tracing reads it.
+    fn lattice_line(&self, f: Family, k: usize) -> LatticeLine<'_> {
         let nx = self.px.len();
         let (base, stride) = match f {
             Family::X => (k * nx, 1),
             Family::Z => (k, nx),
         };
-        let ys = &self.lattice.ys;
-        let page = &self.page;
-        let seconds = self.seconds.as_ref().map(|s| match f {
-            Family::X => &s.along_x[..],
-            Family::Z => &s.along_z[..],
-        });
-        let bend = |i: usize| match seconds {
-            Some(table) => grid::predicted_sag_of(|t| table[base + t * stride], n, i),
-            None => grid::predicted_sag(|t| page[base + t * stride], n, i),
+        LatticeLine {
+            along: self.positions(f.other()),
+            ys: &self.lattice.ys,
+            page: &self.page,
+            seconds: self.seconds.as_ref().map(|s| match f {
+                Family::X => &s.along_x[..],
+                Family::Z => &s.along_z[..],
+            }),
+            base,
+            stride,
+        }
+    }
+
+    /// A job of one interval (a strip piece, a million of them at 1000²) that the samples
+    /// predict straight, sampled adaptively: its chord as the tracer would make it (the
+    /// far end left out where it is the near one), and what tracing it found; `None` if
+    /// it is not such a job. No tracer, no evaluation.
+    #[inline(always)]
+    fn chord(
+        &self,
+        line: &LatticeLine,
+        t0: usize,
+        t1: usize,
+    ) -> Option<(DVec2, Option<DVec2>, Traced)> {
+        if t0.abs_diff(t1) != 1 || !matches!(self.scene.refine, Refine::Adaptive(_)) {
+            return None;
+        }
+        let (from, to) = (line.sample(t0), line.sample(t1));
+        let kept = self.clip.keeps(from.1) && self.clip.keeps(to.1);
+        let bend = line.bend(t0.min(t1));
+        if !grid::predicted_straight(self.scene.refine, kept, bend) {
+            return None;
+        }
+        let mut beyond = None;
+        for y in [from.1, to.1] {
+            note_beyond(&mut beyond, self.y_extent, y);
+        }
+        let traced = Traced {
+            evals: 0,
+            dev: 0.0f64.max(bend),
+            beyond,
+        };
+        Some((from.2, (to.2 != from.2).then_some(to.2), traced))
+    }
+
+    /// [`Lines3::trace`] into `out`, which must be empty (the tracer compares each point
+    /// with the one before).
+    fn trace_into(&self, job: Job, budget: usize, out: &mut Vec<DVec2>) -> Traced {
+        debug_assert!(out.is_empty(), "the tracer starts a fresh line");
+        let (f, k, t0, t1) = job;
+        let line = self.lattice_line(f, k);
+        if let Some((a, b, traced)) = self.chord(&line, t0, t1) {
+            out.push(a);
+            out.extend(b);
+            return traced;
+        }
+        let c = self.positions(f)[k].0;
+        let expr = &self.scene.expression;
+        let proj = self.proj;
+        let beyond: std::cell::Cell<Option<(f64, f64)>> = std::cell::Cell::new(None);
+        let note = |y: f64| {
+            let mut b = beyond.get();
+            note_beyond(&mut b, self.y_extent, y);
+            beyond.set(b);
         };
         let adaptive = matches!(self.scene.refine, Refine::Adaptive(_));
         let count = t0.abs_diff(t1);
@@ -1261,31 +1346,13 @@ impl Lines3<'_> {
         // `page` for none of them, so their values beyond the extent are noted here. It
         // would have called it for every kept one (each is an end of a piece it draws).
         let point = |t: usize| {
-            let y = ys[base + t * stride];
-            if self.clip.keeps(y) {
-                note(y);
+            let s = line.sample(t);
+            if self.clip.keeps(s.1) {
+                note(s.1);
             }
-            (along[t].0, y, page[base + t * stride])
+            s
         };
         let mut from = point(t0);
-        // A strip piece of one interval that the samples predict straight, a million of
-        // them at 1000²: its chord, as the tracer would make it, without the tracer.
-        if count == 1 && adaptive {
-            let to = point(t1);
-            let bend = bend(t0.min(t1));
-            let kept = self.clip.keeps(from.1) && self.clip.keeps(to.1);
-            if grid::predicted_straight(self.scene.refine, kept, bend) {
-                out.push(from.2);
-                if to.2 != from.2 {
-                    out.push(to.2);
-                }
-                return Traced {
-                    evals: 0,
-                    dev: 0.0f64.max(bend),
-                    beyond: beyond.get(),
-                };
-            }
-        }
         let mut tracer = grid::Tracer::new(
             |t: f64| match f {
                 Family::X => expr.eval(t, c),
@@ -1311,7 +1378,7 @@ impl Lines3<'_> {
                 (t0 - i, t0 - i - 1)
             };
             let bend = if adaptive {
-                bend(a.min(b))
+                line.bend(a.min(b))
             } else {
                 f64::INFINITY
             };
@@ -1471,8 +1538,17 @@ impl Lines3<'_> {
                 let (mut kept, mut spent) = (Traced::NONE, Vec::new());
                 let mut one = Vec::new();
                 for (n, &b) in sec.iter().enumerate() {
-                    one.clear();
                     let job = (s, b, kp, k);
+                    // A chord goes straight into the strip, rather than through a buffer
+                    // of its own.
+                    if let Some((a, b, traced)) = self.chord(&self.lattice_line(s, b), kp, k) {
+                        pts.push(a);
+                        pts.extend(b);
+                        ends.push(pts.len());
+                        kept.join(&traced);
+                        continue;
+                    }
+                    one.clear();
                     let traced = self.trace_into(job, shares.probe(&job), &mut one);
                     pts.extend_from_slice(&one);
                     ends.push(pts.len());
