@@ -1325,20 +1325,30 @@ impl Lines3<'_> {
     fn trace_into(&self, job: Job, budget: usize, out: &mut Vec<DVec2>) -> Traced {
         debug_assert!(out.is_empty(), "the tracer starts a fresh line");
         let (f, k, t0, t1) = job;
-        let line = self.lattice_line(f, k);
-        if let Some((a, b, traced)) = self.chord(&line, t0, t1) {
+        if let Some((a, b, traced)) = self.chord(&self.lattice_line(f, k), t0, t1) {
             out.push(a);
             out.extend(b);
             return traced;
         }
+        self.trace_curve_into(job, budget, out)
+    }
+
+    /// [`Lines3::trace_into`] of a job that is not a [`Lines3::chord`].
+    fn trace_curve_into(&self, job: Job, budget: usize, out: &mut Vec<DVec2>) -> Traced {
+        let (f, k, t0, t1) = job;
+        let line = self.lattice_line(f, k);
         let c = self.positions(f)[k].0;
         let expr = &self.scene.expression;
         let proj = self.proj;
         let beyond: std::cell::Cell<Option<(f64, f64)>> = std::cell::Cell::new(None);
+        let (ylo, yhi) = self.y_extent;
         let note = |y: f64| {
-            let mut b = beyond.get();
-            note_beyond(&mut b, self.y_extent, y);
-            beyond.set(b);
+            // Tested here first: the cell is read and written only for a value outside.
+            if y < ylo || y > yhi {
+                let mut b = beyond.get();
+                note_beyond(&mut b, self.y_extent, y);
+                beyond.set(b);
+            }
         };
         let adaptive = matches!(self.scene.refine, Refine::Adaptive(_));
         let count = t0.abs_diff(t1);
@@ -1549,7 +1559,7 @@ impl Lines3<'_> {
                         continue;
                     }
                     one.clear();
-                    let traced = self.trace_into(job, shares.probe(&job), &mut one);
+                    let traced = self.trace_curve_into(job, shares.probe(&job), &mut one);
                     pts.extend_from_slice(&one);
                     ends.push(pts.len());
                     if shares.spent(&job, &traced) {
