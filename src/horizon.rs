@@ -1084,8 +1084,13 @@ impl Horizon {
                 }
                 // Beyond one bound and on it at one end, as the pieces and lines of a
                 // wireframe strip start or end on the silhouette: what the general path
-                // makes of it, without its buffers (see `one_side_step`).
-                if q_in && ((pu <= lu && pv <= lv) || (pu >= hu && pv >= hv)) && one_side_on() {
+                // makes of it, without its buffers (see `one_side_step`). The anchor may
+                // lie anywhere: rounding puts it a hair outside the band it bounds as
+                // often as inside (a fifth of these steps at 1000², most at `tanh(50*x)`).
+                if anchor_here
+                    && ((pu <= lu && pv <= lv) || (pu >= hu && pv >= hv))
+                    && one_side_on()
+                {
                     let inp = inputs();
                     let step = one_side_step(
                         (r, &inp),
@@ -1095,8 +1100,10 @@ impl Horizon {
                         (j, k),
                         (tol, depth),
                     );
-                    if let Some((kind, lo, hi)) = step {
-                        pieces.add(at_u, at_v, true, !v_is_vertex, kind);
+                    if let Some((seen, lo, hi)) = step {
+                        if let Some((kind, significant)) = seen {
+                            pieces.add(at_u, at_v, significant, !v_is_vertex, kind);
+                        }
                         // The bounds' ends are their values at u and v, as `Lin::at`
                         // gives them: the one band is written as resolved already.
                         let (lo_lin, hi_lin) = (inp.lin(lo.0), inp.lin(hi.0));
@@ -1664,13 +1671,14 @@ fn one_side_on() -> bool {
 /// One step of the sweep over the one band `r` of the slab being read (`inp.group`), for
 /// a line segment `(u, v, pu, pv)` that lies beyond one bound or on it at both ends
 /// (bounds `(lu, lv, hu, hv)` over `[u, v]`), segment `j` of the line, with its anchor's
-/// segment `k` inside the band (values `(qu, qv)`): what kind of seen stretch the line
-/// is there (a significant one, all of `[u, v]`), and the bounds of the one band the
-/// step makes, their ends those the step was given, exactly as the general path of
-/// [`Horizon::merge_monotone`] decides them (the union by [`united`]) — or `None` where
-/// that path might decide anything else (a crossing to split at, a tie, a stretch hidden
-/// or deep, two bands), to leave the step to it. Such steps, a line that starts or ends on the silhouette and
-/// leaves it, are a third of the steps of a dense wireframe.
+/// segment `k` (values `(qu, qv)`): what the line is seen as there — all of `[u, v]`, of
+/// a kind, significant unless it stays within the tolerance of the bound, or nothing if
+/// it is a tie — and the bounds of the one band the step makes, their ends those the
+/// step was given, exactly as the general path of [`Horizon::merge_monotone`] decides
+/// them ([`visible_in`], and the union by [`united`]); or `None` where that path might
+/// decide anything else (a crossing to split at, a stretch hidden or deep, two bands),
+/// to leave the step to it. Such steps, a line that starts or ends on the silhouette and
+/// leaves it or runs along it, are half the steps of a dense wireframe.
 #[inline]
 fn one_side_step(
     (r, inp): (&Rec, &Inputs),
@@ -1679,7 +1687,7 @@ fn one_side_step(
     (qu, qv): (f64, f64),
     (j, k): (usize, usize),
     (tol, depth): (f64, f64),
-) -> Option<(Kind, Bound, Bound)> {
+) -> Option<(Option<Seen>, Bound, Bound)> {
     // Nothing crosses anything (the general path splits only where the signs change).
     let changes = |du: f64, dv: f64| (du < 0.0 && dv > 0.0) || (du > 0.0 && dv < 0.0);
     if changes(pu - lu, pv - lv)
@@ -1736,15 +1744,22 @@ fn one_side_step(
             !covers(general.as_slice(), u, v)
         }
     );
-    if covers(grown.as_slice(), u, v) {
-        return None;
-    }
+    // Within the grown band all over, the line is not significant there, and not seen at
+    // all if it runs along the bound or is it within rounding (a tie), as `visible_in`
+    // decides it for the one stretch `[u, v]`.
+    let significant = !covers(grown.as_slice(), u, v);
     let m = 0.5 * (u + v);
-    let kind = if lerp(u, v, pu, pv, m) > r.hi(m) {
+    let pm_line = lerp(u, v, pu, pv, m);
+    let tie = !significant
+        && (runs_along(std::slice::from_ref(r), (u, v, pu, pv), m, pm_line)
+            || pe.same(&le)
+            || pe.same(&he));
+    let kind = if pm_line > r.hi(m) {
         Kind::Underside
     } else {
         Kind::Visible
     };
+    let seen = (!tie).then_some((kind, significant));
     let (pm, qm) = (seg_at(inp.line, j, m), seg_at(inp.anchor, k, m));
     let on_line = (Src::Line(j as u32), pm, pe);
     let on_anchor = (Src::Anchor(k as u32), qm, qe);
@@ -1758,12 +1773,16 @@ fn one_side_step(
         return None;
     }
     let (lo, hi) = united((lo, hi), old_band(0), (lm, le, hm, he), inp);
-    Some((kind, lo, hi))
+    Some((seen, lo, hi))
 }
 
 /// A bound of a band being assembled: its source, its value at the middle of the
 /// sub-interval, and its ends over the interval being merged.
 type Bound = (Src, f64, Ends);
+
+/// How a stretch of a line is seen: its kind, and whether it is significant (gets farther
+/// than the tolerance from the silhouette).
+type Seen = (Kind, bool);
 
 /// The bounds of the union of the new band `(lo, hi)` with band `old` of the slab, which
 /// overlaps it (values `lm`, `hm` at the middle, ends `le`, `he`): the outer bound of
