@@ -1055,6 +1055,40 @@ impl Horizon {
                     let (lo, hi) = (Lin::lo_of(r), Lin::hi_of(r));
                     emit.push_one((u, v), (lo, hi), (lu, hu, lv, hv), epoch, left);
                     u = v;
+                    // Inside steps come in runs (most of a hidden line's steps): the
+                    // steps that follow, while they are such steps too, in a loop of
+                    // their own.
+                    if inside_run_on() {
+                        let mut at = Cursor {
+                            u,
+                            j,
+                            group_end,
+                            epoch,
+                            line_at,
+                            band_at,
+                            anchor_at: (k, v, qv),
+                            steps: 0,
+                        };
+                        inside_run(
+                            (line, b),
+                            (anchor, k, anchor_here, anchors_until),
+                            depth,
+                            &mut at,
+                            (group, right),
+                            (emit, left, &mut pieces),
+                        );
+                        Cursor {
+                            u,
+                            j,
+                            group_end,
+                            epoch,
+                            line_at,
+                            band_at,
+                            ..
+                        } = at;
+                        line_steps += at.steps;
+                        inside_steps += at.steps;
+                    }
                     continue;
                 }
                 let w = r.x1 - r.x0;
@@ -1390,6 +1424,133 @@ fn active_anchor(
         }
     }
     (next, active)
+}
+
+/// Where the sweep of [`Horizon::merge_monotone`] stands, as [`inside_run`] takes it on
+/// and hands it back: the page X reached, the line's segment, the end of the slab read,
+/// its epoch, the values kept of the last step's end (the line's, the band's), and the
+/// steps the run took.
+struct Cursor {
+    u: f64,
+    j: usize,
+    group_end: f64,
+    epoch: u64,
+    line_at: (usize, f64, f64),
+    band_at: (u64, f64, f64, f64),
+    /// The anchor's value at the last step's end, keyed as `line_at` (the run's own: the
+    /// sweep does not keep it).
+    anchor_at: (usize, f64, f64),
+    steps: usize,
+}
+
+/// The steps of [`Horizon::merge_monotone`]'s sweep after an inside step, taken here for
+/// as long as they are inside steps too: the line (which ends at page X `b`) and its
+/// anchor (segment `k`, which holds up to `anchors_until`; `anchor_here`: there is one)
+/// inside the one band of a slab, nothing of the line seen, nothing of the silhouette
+/// changed. Each is the sweep's own step, in the same order on the same values: the next
+/// slab read where the last ends (one band, of positive width), the line's segment moved
+/// on, the deep stretch noted, the slab written back. At the first step that is not such
+/// a step, or that might not be, the run stops before it and the sweep takes it (the
+/// values kept for it are those the sweep would keep). Out of the sweep's loop, whose
+/// every other kind of step it would otherwise carry along (half the steps of a dense
+/// wireframe are inside steps, nine in ten of a noisy surface's).
+#[inline(never)]
+fn inside_run(
+    (line, b): (&[DVec2], f64),
+    (anchor, k, anchor_here, anchors_until): (&[DVec2], usize, bool, f64),
+    depth: f64,
+    at: &mut Cursor,
+    (group, right): (&mut Vec<Rec>, &mut Vec<Rec>),
+    (emit, left, pieces): (&mut Emitter, &mut Vec<Rec>, &mut Pieces),
+) {
+    loop {
+        let u = at.u;
+        if u >= b || u >= anchors_until {
+            return;
+        }
+        if u >= at.group_end {
+            // Only a slab of one band and positive width that starts here; anything else
+            // the sweep reads itself.
+            let n = right.len();
+            let Some(&first) = right.last() else {
+                return;
+            };
+            if !(first.x0 <= u && first.x0 != first.x1)
+                || (n >= 2 && right[n - 2].same_slab(&first))
+            {
+                return;
+            }
+            right.pop();
+            group.clear();
+            group.push(first);
+            at.group_end = first.x1;
+            at.epoch += 1;
+        }
+        let r = group[0];
+        let mut j = at.j;
+        while line[j + 1].x <= u {
+            j += 1;
+        }
+        at.j = j;
+        let v = at.group_end.min(line[j + 1].x).min(anchors_until);
+        debug_assert!(v > u, "sweep must advance: {u} -> {v}");
+        let pu = if at.line_at.0 == j && at.line_at.1 == u {
+            at.line_at.2
+        } else {
+            seg_at(line, j, u)
+        };
+        let pv = seg_at(line, j, v);
+        at.line_at = (j, v, pv);
+        let (lu, hu) = if at.band_at.0 == at.epoch && at.band_at.1 == u {
+            (at.band_at.2, at.band_at.3)
+        } else {
+            (r.lo(u), r.hi(u))
+        };
+        let (lv, hv) = (r.lo(v), r.hi(v));
+        at.band_at = (at.epoch, v, lv, hv);
+        let within = |a: f64, b: f64| lu <= a && a <= hu && lv <= b && b <= hv;
+        let q_in = anchor_here && {
+            let qu = if at.anchor_at.0 == k && at.anchor_at.1 == u {
+                at.anchor_at.2
+            } else {
+                seg_at(anchor, k, u)
+            };
+            let qv = seg_at(anchor, k, v);
+            at.anchor_at = (k, v, qv);
+            within(qu, qv)
+        };
+        if !((q_in || !anchor_here) && within(pu, pv)) {
+            return;
+        }
+        at.steps += 1;
+        if let Some(iv) = deeper_than(&r, depth, (u, v, pu, pv), (lu, lv, hu, hv)) {
+            pieces.deep(iv);
+        }
+        let (lo, hi) = (Lin::lo_of(&r), Lin::hi_of(&r));
+        emit.push_one((u, v), (lo, hi), (lu, hu, lv, hv), at.epoch, left);
+        at.u = v;
+    }
+}
+
+#[cfg(test)]
+thread_local! {
+    /// Tests turn [`inside_run`] off to hold it to the sweep's own steps, and count how
+    /// often it is entered.
+    static INSIDE_RUN: std::cell::Cell<(bool, usize)> = const { std::cell::Cell::new((true, 0)) };
+}
+
+/// Whether the sweep may hand its inside steps to [`inside_run`] (always, but in tests
+/// that turn it off).
+#[inline]
+fn inside_run_on() -> bool {
+    #[cfg(test)]
+    return INSIDE_RUN.with(|c| {
+        let (on, n) = c.get();
+        c.set((on, n + usize::from(on)));
+        on
+    });
+    #[cfg(not(test))]
+    true
 }
 
 /// The buffers of [`general_step`], the engine's own: where to split the interval, the
@@ -3458,6 +3619,16 @@ mod one_side {
         assert!(taken > 1000, "only {taken} one-side steps tried");
     }
 
+    /// A wave with rows close together, its lines hidden behind the crests for long
+    /// stretches: taking their inside steps in runs ([`inside_run`]) changes neither the
+    /// drawing nor any slab of the silhouette.
+    #[test]
+    fn a_wave_is_the_same_without_the_inside_runs() {
+        let (same, runs) = both_ways(&INSIDE_RUN, &wave(6.0, 0.3, 0.4), 0.4, false);
+        assert!(same, "the inside runs change the drawing or the silhouette");
+        assert!(runs > 200, "only {runs} inside runs entered");
+    }
+
     /// A wave with rows close together: most strip pieces behind its crests are hidden
     /// whole, and settling them without the sweep ([`Horizon::hidden_whole`]) changes
     /// neither the drawing nor any slab of the silhouette.
@@ -3475,7 +3646,8 @@ mod one_side {
         #![proptest_config(crate::proptest_config(256))]
         /// Random wireframes, heights from a few values (so that ties and touching bounds
         /// are common) or any: the same pieces and the same silhouette, segment numbers
-        /// and all, with the one-side steps as without them, with hidden strip pieces
+        /// and all, with the one-side steps as without them, with inside runs as without
+        /// them, with hidden strip pieces
         /// settled without the sweep as with it, and with the strip pieces (left to right,
         /// right to left, or upright) through the single-segment path of
         /// [`Horizon::process_with`] as through its general loop.
@@ -3496,6 +3668,8 @@ mod one_side {
                 .collect();
             let (same, _) = both_ways(&ONE_SIDE, &h, slant, want_hidden);
             prop_assert!(same, "the one-side steps change the drawing or the silhouette");
+            let (same, _) = both_ways(&INSIDE_RUN, &h, slant, want_hidden);
+            prop_assert!(same, "the inside runs change the drawing or the silhouette");
             // Hidden pieces are settled only where hidden runs are not wanted.
             let (same, _) = both_ways(&HIDDEN_WHOLE, &h, slant, false);
             prop_assert!(same, "settling hidden pieces changes the drawing or the silhouette");
