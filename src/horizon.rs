@@ -1119,8 +1119,8 @@ impl Horizon {
                 // Beyond one bound and on it at one end, as the pieces and lines of a
                 // wireframe strip start or end on the silhouette: what the general path
                 // makes of it, without its buffers (see `one_side_step`). The anchor may
-                // lie anywhere: rounding puts it a hair outside the band it bounds as
-                // often as inside (a fifth of these steps at 1000², most at `tanh(50*x)`).
+                // lie anywhere: rounding often puts it a hair outside the band it bounds
+                // (118,629 such steps at 1000², 495,897 at `tanh(50*x)` 200²).
                 if anchor_here
                     && ((pu <= lu && pv <= lv) || (pu >= hu && pv >= hv))
                     && one_side_on()
@@ -1452,8 +1452,8 @@ struct Cursor {
 /// on, the deep stretch noted, the slab written back. At the first step that is not such
 /// a step, or that might not be, the run stops before it and the sweep takes it (the
 /// values kept for it are those the sweep would keep). Out of the sweep's loop, whose
-/// every other kind of step it would otherwise carry along (half the steps of a dense
-/// wireframe are inside steps, nine in ten of a noisy surface's).
+/// every other kind of step it would otherwise carry along (over a quarter of the steps
+/// of a dense wireframe at 1000² are inside steps, nine in ten of a noisy surface's).
 #[inline(never)]
 fn inside_run(
     (line, b): (&[DVec2], f64),
@@ -1839,7 +1839,7 @@ fn one_side_on() -> bool {
 /// them ([`visible_in`], and the union by [`united`]); or `None` where that path might
 /// decide anything else (a crossing to split at, a stretch hidden or deep, two bands),
 /// to leave the step to it. Such steps, a line that starts or ends on the silhouette and
-/// leaves it or runs along it, are half the steps of a dense wireframe.
+/// leaves it or runs along it, are a quarter of the steps of a dense wireframe (1000²).
 #[inline]
 fn one_side_step(
     (r, inp): (&Rec, &Inputs),

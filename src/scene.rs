@@ -1335,6 +1335,7 @@ impl Lines3<'_> {
 
     /// [`Lines3::trace_into`] of a job that is not a [`Lines3::chord`].
     fn trace_curve_into(&self, job: Job, budget: usize, out: &mut Vec<DVec2>) -> Traced {
+        debug_assert!(out.is_empty(), "the tracer starts a fresh line");
         let (f, k, t0, t1) = job;
         let line = self.lattice_line(f, k);
         let c = self.positions(f)[k].0;
@@ -1555,6 +1556,8 @@ impl Lines3<'_> {
                         pts.push(a);
                         pts.extend(b);
                         ends.push(pts.len());
+                        // A chord spends no evaluations: never its share.
+                        debug_assert!(!shares.spent(&job, &traced));
                         kept.join(&traced);
                         continue;
                     }
