@@ -250,6 +250,26 @@ fn seg_at(pts: &[DVec2], j: usize, x: f64) -> f64 {
     lerp(a.x, b.x, a.y, b.y, x)
 }
 
+/// [`seg_at`] at `u` and at `v`, the value at `u` taken from `kept` where that holds the
+/// same segment's at the same X (the last step's `v`, so the same bits); `kept` is then
+/// set to the value at `v`.
+#[inline(always)]
+fn seg_ends(
+    pts: &[DVec2],
+    j: usize,
+    (u, v): (f64, f64),
+    kept: &mut (usize, f64, f64),
+) -> (f64, f64) {
+    let at_u = if kept.0 == j && kept.1 == u {
+        kept.2
+    } else {
+        seg_at(pts, j, u)
+    };
+    let at_v = seg_at(pts, j, v);
+    *kept = (j, v, at_v);
+    (at_u, at_v)
+}
+
 /// Visible pieces, flat: the points of all pieces one after the other, and where each
 /// piece starts. Reused between calls so that processing a line allocates nothing in
 /// the common case.
@@ -1019,13 +1039,7 @@ impl Horizon {
                 continue;
             }
 
-            let pu = if line_at.0 == j && line_at.1 == u {
-                line_at.2
-            } else {
-                seg_at(line, j, u)
-            };
-            let pv = seg_at(line, j, v);
-            line_at = (j, v, pv);
+            let (pu, pv) = seg_ends(line, j, (u, v), &mut line_at);
             // The common cases in a dense wireframe, with one band and no hidden runs
             // wanted: the line (and its anchor) inside the band — nothing is visible and
             // nothing changes — or the line wholly beyond one bound with its anchor inside:
@@ -1494,13 +1508,7 @@ fn inside_run(
         at.j = j;
         let v = at.group_end.min(line[j + 1].x).min(anchors_until);
         debug_assert!(v > u, "sweep must advance: {u} -> {v}");
-        let pu = if at.line_at.0 == j && at.line_at.1 == u {
-            at.line_at.2
-        } else {
-            seg_at(line, j, u)
-        };
-        let pv = seg_at(line, j, v);
-        at.line_at = (j, v, pv);
+        let (pu, pv) = seg_ends(line, j, (u, v), &mut at.line_at);
         let (lu, hu) = if at.band_at.0 == at.epoch && at.band_at.1 == u {
             (at.band_at.2, at.band_at.3)
         } else {
@@ -1510,13 +1518,7 @@ fn inside_run(
         at.band_at = (at.epoch, v, lv, hv);
         let within = |a: f64, b: f64| lu <= a && a <= hu && lv <= b && b <= hv;
         let q_in = anchor_here && {
-            let qu = if at.anchor_at.0 == k && at.anchor_at.1 == u {
-                at.anchor_at.2
-            } else {
-                seg_at(anchor, k, u)
-            };
-            let qv = seg_at(anchor, k, v);
-            at.anchor_at = (k, v, qv);
+            let (qu, qv) = seg_ends(anchor, k, (u, v), &mut at.anchor_at);
             within(qu, qv)
         };
         if !((q_in || !anchor_here) && within(pu, pv)) {
@@ -1544,13 +1546,20 @@ thread_local! {
 #[inline]
 fn inside_run_on() -> bool {
     #[cfg(test)]
-    return INSIDE_RUN.with(|c| {
+    return switched_on(&INSIDE_RUN);
+    #[cfg(not(test))]
+    true
+}
+
+/// Whether the fast path under the test switch `switch` is on, counting the times it is
+/// asked while on (tests only: outside them every fast path is always on).
+#[cfg(test)]
+fn switched_on(switch: &'static std::thread::LocalKey<std::cell::Cell<(bool, usize)>>) -> bool {
+    switch.with(|c| {
         let (on, n) = c.get();
         c.set((on, n + usize::from(on)));
         on
-    });
-    #[cfg(not(test))]
-    true
+    })
 }
 
 /// The buffers of [`general_step`], the engine's own: where to split the interval, the
@@ -1820,11 +1829,7 @@ fn hidden_whole_on() -> bool {
 #[inline]
 fn one_side_on() -> bool {
     #[cfg(test)]
-    return ONE_SIDE.with(|c| {
-        let (on, n) = c.get();
-        c.set((on, n + usize::from(on)));
-        on
-    });
+    return switched_on(&ONE_SIDE);
     #[cfg(not(test))]
     true
 }
