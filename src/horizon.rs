@@ -3634,6 +3634,89 @@ mod one_side {
         assert!(runs > 200, "only {runs} inside runs entered");
     }
 
+    /// Lines, each with an anchor or none, fed to one engine: every piece and the
+    /// silhouette at the end as text (so that even −0 against +0 would show), segment
+    /// numbers counted from the engine's first.
+    fn sweep_text(lines: &[(Vec<(f64, f64)>, Option<Vec<(f64, f64)>>)]) -> String {
+        let pl = |pts: &[(f64, f64)]| -> Vec<DVec2> {
+            pts.iter().map(|&(x, y)| DVec2::new(x, y)).collect()
+        };
+        let mut e = Horizon::new(DEFAULT_TOLERANCE_MM);
+        let base = e.next_id;
+        let mut out = String::new();
+        for (line, anchor) in lines {
+            let anchor_pts = anchor.as_deref().map(pl);
+            let made = anchor_pts.as_deref().and_then(Anchor::new);
+            let anchors: Vec<&Anchor> = made.iter().collect();
+            let mut buf = PieceBuf::default();
+            e.process_into(&pl(line), &anchors, &mut buf, None);
+            out += &format!("{buf:?}\n");
+        }
+        let rebase = |id: u64| if id == NO_ID { id } else { id - base };
+        for r in e.left.iter().chain(e.right.iter().rev()) {
+            let r = Rec {
+                lo_id: rebase(r.lo_id),
+                hi_id: rebase(r.hi_id),
+                ..*r
+            };
+            out += &format!("{r:?}\n");
+        }
+        out
+    }
+
+    /// A band from `x0` to `x1` between heights `lo` and `hi`: its lower edge, then its
+    /// upper edge anchored to the lower.
+    fn band(x0: f64, x1: f64, lo: f64, hi: f64) -> Vec<(Vec<(f64, f64)>, Option<Vec<(f64, f64)>>)> {
+        let lower = vec![(x0, lo), (x1, lo)];
+        vec![
+            (lower.clone(), None),
+            (vec![(x0, hi), (x1, hi)], Some(lower)),
+        ]
+    }
+
+    /// The inside runs hand back the steps they must not take: a zero-width slab, a slab
+    /// of two bands, a gap, and lines without an anchor, each run into by hidden lines
+    /// bending through many slabs. The same pieces and silhouette with the runs as
+    /// without them, and the runs entered in every case.
+    #[test]
+    fn inside_runs_stop_where_the_sweep_must_take_over() {
+        let hidden = |s: &mut Vec<(Vec<(f64, f64)>, Option<Vec<(f64, f64)>>)>| {
+            s.push((
+                vec![(0.0, 0.3), (2.0, 1.5), (4.0, 0.5), (10.0, 1.0)],
+                Some(vec![(0.0, 0.2), (10.0, 0.2)]),
+            ));
+            s.push((
+                vec![(1.0, 1.0), (2.5, 1.2), (4.5, 0.8), (5.5, 1.1), (9.0, 1.0)],
+                None,
+            ));
+            s.push((
+                vec![(0.5, 1.1), (9.5, 0.9)],
+                Some(vec![(0.5, 1.0), (9.5, 1.0)]),
+            ));
+        };
+        let mut zero_width = band(0.0, 10.0, 0.0, 2.0);
+        zero_width.push((vec![(5.0, 0.5), (5.0, 1.5)], None));
+        let mut two_bands = band(0.0, 10.0, 0.0, 2.0);
+        two_bands.extend(band(3.0, 7.0, 5.0, 6.0));
+        let mut gap = band(0.0, 4.0, 0.0, 2.0);
+        gap.extend(band(6.0, 10.0, 0.0, 2.0));
+        for (name, mut lines) in [
+            ("zero width", zero_width),
+            ("two bands", two_bands),
+            ("gap", gap),
+        ] {
+            hidden(&mut lines);
+            INSIDE_RUN.with(|c| c.set((true, 0)));
+            let fast = sweep_text(&lines);
+            let runs = INSIDE_RUN.with(|c| c.get().1);
+            INSIDE_RUN.with(|c| c.set((false, 0)));
+            let general = sweep_text(&lines);
+            INSIDE_RUN.with(|c| c.set((true, 0)));
+            assert_eq!(fast, general, "{name}: the inside runs change the sweep");
+            assert!(runs > 0, "{name}: no inside run entered");
+        }
+    }
+
     /// A wave with rows close together: most strip pieces behind its crests are hidden
     /// whole, and settling them without the sweep ([`Horizon::hidden_whole`]) changes
     /// neither the drawing nor any slab of the silhouette.
