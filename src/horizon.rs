@@ -3634,10 +3634,13 @@ mod one_side {
         assert!(runs > 200, "only {runs} inside runs entered");
     }
 
+    /// A line and its anchor, if any, as points.
+    type Fed = (Vec<(f64, f64)>, Option<Vec<(f64, f64)>>);
+
     /// Lines, each with an anchor or none, fed to one engine: every piece and the
     /// silhouette at the end as text (so that even −0 against +0 would show), segment
     /// numbers counted from the engine's first.
-    fn sweep_text(lines: &[(Vec<(f64, f64)>, Option<Vec<(f64, f64)>>)]) -> String {
+    fn sweep_text(lines: &[Fed]) -> String {
         let pl = |pts: &[(f64, f64)]| -> Vec<DVec2> {
             pts.iter().map(|&(x, y)| DVec2::new(x, y)).collect()
         };
@@ -3666,7 +3669,7 @@ mod one_side {
 
     /// A band from `x0` to `x1` between heights `lo` and `hi`: its lower edge, then its
     /// upper edge anchored to the lower.
-    fn band(x0: f64, x1: f64, lo: f64, hi: f64) -> Vec<(Vec<(f64, f64)>, Option<Vec<(f64, f64)>>)> {
+    fn band(x0: f64, x1: f64, lo: f64, hi: f64) -> Vec<Fed> {
         let lower = vec![(x0, lo), (x1, lo)];
         vec![
             (lower.clone(), None),
@@ -3680,7 +3683,7 @@ mod one_side {
     /// without them, and the runs entered in every case.
     #[test]
     fn inside_runs_stop_where_the_sweep_must_take_over() {
-        let hidden = |s: &mut Vec<(Vec<(f64, f64)>, Option<Vec<(f64, f64)>>)>| {
+        let hidden = |s: &mut Vec<Fed>| {
             s.push((
                 vec![(0.0, 0.3), (2.0, 1.5), (4.0, 0.5), (10.0, 1.0)],
                 Some(vec![(0.0, 0.2), (10.0, 0.2)]),
