@@ -1325,9 +1325,9 @@ impl Lines3<'_> {
     fn trace_into(&self, job: Job, budget: usize, out: &mut Vec<DVec2>) -> Traced {
         debug_assert!(out.is_empty(), "the tracer starts a fresh line");
         let (f, k, t0, t1) = job;
-        if let Some((a, b, traced)) = self.chord(&self.lattice_line(f, k), t0, t1) {
-            out.push(a);
-            out.extend(b);
+        if let Some((near, far, traced)) = self.chord(&self.lattice_line(f, k), t0, t1) {
+            out.push(near);
+            out.extend(far);
             return traced;
         }
         self.trace_curve_into(job, budget, out)
@@ -1552,9 +1552,9 @@ impl Lines3<'_> {
                     let job = (s, b, kp, k);
                     // A chord goes straight into the strip, rather than through a buffer
                     // of its own.
-                    if let Some((a, b, traced)) = self.chord(&self.lattice_line(s, b), kp, k) {
-                        pts.push(a);
-                        pts.extend(b);
+                    if let Some((near, far, traced)) = self.chord(&self.lattice_line(s, b), kp, k) {
+                        pts.push(near);
+                        pts.extend(far);
                         ends.push(pts.len());
                         // A chord spends no evaluations: never its share.
                         debug_assert!(!shares.spent(&job, &traced));
