@@ -512,6 +512,159 @@ impl Drop for Pieces<'_> {
     }
 }
 
+/// Records per block of [`Ahead`]'s summaries: a hidden line passes a block in one move
+/// (see [`pass_blocks`]). A longer block is passed whole less often (a line ends in it,
+/// or comes near a bound), a shorter one saves less per summary made. Of 8, 16, 32 and
+/// 64, 16 took the fewest instructions on the smooth surface at 300² and the spiky and
+/// noisy ones at 100².
+const BLOCK: usize = 16;
+
+/// The slabs after the cursor, the next one last, with a summary of every block of
+/// [`BLOCK`] of them (counted from the far end): what a hidden line must clear to pass the
+/// block in one move. A summary is made when first asked for, and forgotten when a record
+/// is pushed to its block: the cursor moves most records to and fro once per line, and
+/// only the blocks a hidden line reaches are asked for.
+#[derive(Debug, Clone, Default)]
+struct Ahead {
+    recs: Vec<Rec>,
+    /// `blocks[k]` sums up the records of `recs[k * BLOCK..]` that were there when it was
+    /// made: a superset of those there now, so what it promises holds for them (its
+    /// bounds are at least as tight).
+    blocks: Vec<Option<Block>>,
+}
+
+/// What [`Ahead`] knows of one block of records.
+#[derive(Debug, Clone, Copy)]
+struct Block {
+    /// Every record finite, slopes too (so of positive width), and ending where the one
+    /// before it in the block (to its right on the page) starts: side by side over one
+    /// interval of page X; and the block's first record (its rightmost) is no band of a
+    /// slab whose other bands lie in the block before. (A slab of two bands within the
+    /// block needs no test: its bands are disjoint, so no line lies above the lower bound
+    /// of the one and below the upper bound of the other, as passing asks of the block's
+    /// `lo_max` and `hi_min`. One whose other band is not in the block would be passed as
+    /// a slab of one band.)
+    plain: bool,
+    /// The highest value of any lower bound, and the lowest of any upper bound, page mm.
+    lo_max: f64,
+    hi_min: f64,
+    /// The largest `1 + slope²` of the lower bounds and of the upper bounds, as
+    /// [`deeper_than`] computes it.
+    lo_sec2: f64,
+    hi_sec2: f64,
+}
+
+impl Block {
+    fn of(r: &Rec) -> Block {
+        let w = r.x1 - r.x0;
+        let (sl, sh) = ((r.lo1 - r.lo0) / w, (r.hi1 - r.hi0) / w);
+        let finite = [r.lo0, r.lo1, r.hi0, r.hi1, sl, sh]
+            .iter()
+            .all(|v| v.is_finite());
+        Block {
+            plain: finite,
+            lo_max: if r.lo1 > r.lo0 { r.lo1 } else { r.lo0 },
+            hi_min: if r.hi1 < r.hi0 { r.hi1 } else { r.hi0 },
+            lo_sec2: 1.0 + sl * sl,
+            hi_sec2: 1.0 + sh * sh,
+        }
+    }
+
+    /// The summary of `recs` (in the order pushed), `below` the record before them.
+    fn of_all(recs: &[Rec], below: Option<&Rec>) -> Block {
+        let mut m = Block::of(&recs[0]);
+        m.plain &= !below.is_some_and(|o| o.same_slab(&recs[0]));
+        for w in recs.windows(2) {
+            let b = Block::of(&w[1]);
+            m.plain &= b.plain && w[0].x0 == w[1].x1;
+            // Compared so that a NaN (in a block no longer plain) cannot matter.
+            if b.lo_max > m.lo_max {
+                m.lo_max = b.lo_max;
+            }
+            if b.hi_min < m.hi_min {
+                m.hi_min = b.hi_min;
+            }
+            if b.lo_sec2 > m.lo_sec2 {
+                m.lo_sec2 = b.lo_sec2;
+            }
+            if b.hi_sec2 > m.hi_sec2 {
+                m.hi_sec2 = b.hi_sec2;
+            }
+        }
+        m
+    }
+}
+
+impl std::ops::Deref for Ahead {
+    type Target = [Rec];
+    fn deref(&self) -> &[Rec] {
+        &self.recs
+    }
+}
+
+impl FromIterator<Rec> for Ahead {
+    /// The records in the order they are pushed: the far end first.
+    fn from_iter<I: IntoIterator<Item = Rec>>(recs: I) -> Ahead {
+        let mut ahead = Ahead::default();
+        for r in recs {
+            ahead.push(r);
+        }
+        ahead
+    }
+}
+
+impl Ahead {
+    fn push(&mut self, r: Rec) {
+        if self.recs.len().is_multiple_of(BLOCK) {
+            self.blocks.push(None);
+        } else if let Some(b) = self.blocks.last_mut() {
+            *b = None;
+        }
+        self.recs.push(r);
+    }
+
+    /// As pushing `recs` one by one.
+    fn extend(&mut self, recs: impl Iterator<Item = Rec>) {
+        let before = self.recs.len();
+        self.recs.extend(recs);
+        if self.recs.len() > before {
+            if !before.is_multiple_of(BLOCK) {
+                if let Some(b) = self.blocks.last_mut() {
+                    *b = None;
+                }
+            }
+            self.blocks.resize(self.recs.len().div_ceil(BLOCK), None);
+        }
+    }
+
+    fn pop(&mut self) -> Option<Rec> {
+        let r = self.recs.pop();
+        self.blocks.truncate(self.recs.len().div_ceil(BLOCK));
+        r
+    }
+
+    /// Removes the records from `keep` on, last first, as popping them one by one.
+    fn drain_from(&mut self, keep: usize) -> std::iter::Rev<std::vec::Drain<'_, Rec>> {
+        self.blocks.truncate(keep.div_ceil(BLOCK));
+        self.recs.drain(keep..).rev()
+    }
+
+    /// Where the nearest block's records start (it holds `recs[from..]`).
+    fn next_block(&self) -> Option<usize> {
+        self.blocks.len().checked_sub(1).map(|k| k * BLOCK)
+    }
+
+    /// The summary of the nearest block, made if need be.
+    fn summary(&mut self) -> Block {
+        let k = self.blocks.len() - 1;
+        let from = k * BLOCK;
+        let (recs, blocks) = (&self.recs, &mut self.blocks);
+        *blocks[k].get_or_insert_with(|| {
+            Block::of_all(&recs[from..], from.checked_sub(1).map(|i| &recs[i]))
+        })
+    }
+}
+
 /// The hidden-line engine: the silhouette and the operations on it.
 #[derive(Debug, Clone)]
 pub struct Horizon {
@@ -522,7 +675,7 @@ pub struct Horizon {
     /// Slabs before the cursor, in increasing X.
     left: Vec<Rec>,
     /// Slabs after the cursor, in decreasing X (the next one is `last()`).
-    right: Vec<Rec>,
+    right: Ahead,
     /// The largest number of band records held at once.
     peak: usize,
     /// Buffers reused between merges.
@@ -584,7 +737,7 @@ impl Horizon {
             tolerance,
             shallow: SHALLOW_TOLERANCES * tolerance,
             left: Vec::new(),
-            right: Vec::new(),
+            right: Ahead::default(),
             peak: 0,
             scratch: Scratch::default(),
             ends: Vec::new(),
@@ -839,13 +992,14 @@ impl Horizon {
         // As popping the records one by one while they qualify, but moved in one block:
         // a line across the whole page moves every record.
         // (A NaN end moves neither way, as with the comparisons one at a time.)
-        // Moves the records at the top of `from` that satisfy `moves` onto `to`, in order.
-        fn shift(from: &mut Vec<Rec>, to: &mut Vec<Rec>, moves: impl Fn(&Rec) -> bool) {
-            let keep = from.iter().rposition(|r| !moves(r)).map_or(0, |i| i + 1);
-            to.extend(from.drain(keep..).rev());
+        // Where the records at the top of `recs` that satisfy `moves` start.
+        fn first_moved(recs: &[Rec], moves: impl Fn(&Rec) -> bool) -> usize {
+            recs.iter().rposition(|r| !moves(r)).map_or(0, |i| i + 1)
         }
-        shift(&mut self.left, &mut self.right, |r| r.x1 > x);
-        shift(&mut self.right, &mut self.left, |r| r.x1 <= x);
+        let keep = first_moved(&self.left, |r| r.x1 > x);
+        self.right.extend(self.left.drain(keep..).rev());
+        let keep = first_moved(&self.right, |r| r.x1 <= x);
+        self.left.extend(self.right.drain_from(keep));
     }
 
     /// Merges a run whose X strictly increases.
@@ -1082,10 +1236,12 @@ impl Horizon {
                             band_at,
                             anchor_at: (k, v, qv),
                             steps: 0,
+                            tried: usize::MAX,
+                            anchors: (anchors_until, anchors_active, ks),
                         };
                         inside_run(
                             (line, b),
-                            (anchor, k, anchor_here, anchors_until),
+                            (anchors, spans),
                             depth,
                             &mut at,
                             (group, right),
@@ -1098,6 +1254,7 @@ impl Horizon {
                             epoch,
                             line_at,
                             band_at,
+                            anchors: (anchors_until, anchors_active, ks),
                             ..
                         } = at;
                         line_steps += at.steps;
@@ -1442,8 +1599,9 @@ fn active_anchor(
 
 /// Where the sweep of [`Horizon::merge_monotone`] stands, as [`inside_run`] takes it on
 /// and hands it back: the page X reached, the line's segment, the end of the slab read,
-/// its epoch, the values kept of the last step's end (the line's, the band's), and the
-/// steps the run took.
+/// its epoch, the values kept of the last step's end (the line's, the band's), the steps
+/// the run took, and the anchors as the last scan found them. (Copied in and out: taken
+/// by reference, the sweep's own variables would live in memory all through its loop.)
 struct Cursor {
     u: f64,
     j: usize,
@@ -1455,34 +1613,54 @@ struct Cursor {
     /// sweep does not keep it).
     anchor_at: (usize, f64, f64),
     steps: usize,
+    /// Where the block [`pass_blocks`] last tried starts.
+    tried: usize,
+    /// Up to which page X the anchor found by the last scan holds, that anchor, and each
+    /// anchor's segment there (see [`active_anchor`]).
+    anchors: (f64, Option<usize>, [usize; MAX_ANCHORS]),
 }
 
 /// The steps of [`Horizon::merge_monotone`]'s sweep after an inside step, taken here for
 /// as long as they are inside steps too: the line (which ends at page X `b`) and its
-/// anchor (segment `k`, which holds up to `anchors_until`; `anchor_here`: there is one)
-/// inside the one band of a slab, nothing of the line seen, nothing of the silhouette
-/// changed. Each is the sweep's own step, in the same order on the same values: the next
-/// slab read where the last ends (one band, of positive width), the line's segment moved
-/// on, the deep stretch noted, the slab written back. At the first step that is not such
-/// a step, or that might not be, the run stops before it and the sweep takes it (the
-/// values kept for it are those the sweep would keep). Out of the sweep's loop, whose
+/// anchor, if one is found there, inside the one band of a slab, nothing of the line
+/// seen, nothing of the silhouette changed. Each is the sweep's own step, in the same
+/// order on the same values: the next slab read where the last ends (one band, of
+/// positive width), the anchors scanned again at an anchor's vertex, the line's segment
+/// moved on, the deep stretch noted, the slab written back. At the start of a slab it
+/// first tries to pass whole blocks of slabs ([`pass_blocks`]). At the first step that is
+/// not such a step, or that might not be, the run stops before it and the sweep takes it
+/// (the values kept for it are those the sweep would keep). Out of the sweep's loop, whose
 /// every other kind of step it would otherwise carry along (over a quarter of the steps
 /// of a dense wireframe at 1000² are inside steps, nine in ten of a noisy surface's).
 #[inline(never)]
 fn inside_run(
     (line, b): (&[DVec2], f64),
-    (anchor, k, anchor_here, anchors_until): (&[DVec2], usize, bool, f64),
+    (anchors, spans): (&[AnchorIn], &[(usize, f64, f64)]),
     depth: f64,
     at: &mut Cursor,
-    (group, right): (&mut Vec<Rec>, &mut Vec<Rec>),
+    (group, right): (&mut Vec<Rec>, &mut Ahead),
     (emit, left, pieces): (&mut Emitter, &mut Vec<Rec>, &mut Pieces),
 ) {
     loop {
         let u = at.u;
-        if u >= b || u >= anchors_until {
+        if u >= b {
             return;
         }
         if u >= at.group_end {
+            if block_pass_on()
+                && pass_blocks(
+                    (line, b),
+                    (anchors, spans),
+                    depth,
+                    at,
+                    right,
+                    (emit, left, pieces),
+                )
+            {
+                // Scanned again where the passing stopped, as the sweep would find it.
+                at.anchors.0 = f64::NEG_INFINITY;
+                continue;
+            }
             // Only a slab of one band and positive width that starts here; anything else
             // the sweep reads itself.
             let n = right.len();
@@ -1500,13 +1678,29 @@ fn inside_run(
             at.group_end = first.x1;
             at.epoch += 1;
         }
+        // The anchor as the sweep finds it: scanned again at an anchor's vertex. The value
+        // kept of it belongs to one anchor's segment; another anchor can have the same
+        // segment number.
+        let (until, active, ks) = &mut at.anchors;
+        if u >= *until {
+            let was = *active;
+            (*until, *active) = active_anchor(anchors, spans, ks, u);
+            if *active != was {
+                at.anchor_at = (usize::MAX, f64::NAN, 0.0);
+            }
+        }
+        let (until, active, ks) = at.anchors;
+        let (anchor, k, anchor_here) = match active {
+            Some(n) => (anchors[n].0, ks[n], true),
+            None => (&[][..], 0, false),
+        };
         let r = group[0];
         let mut j = at.j;
         while line[j + 1].x <= u {
             j += 1;
         }
         at.j = j;
-        let v = at.group_end.min(line[j + 1].x).min(anchors_until);
+        let v = at.group_end.min(line[j + 1].x).min(until);
         debug_assert!(v > u, "sweep must advance: {u} -> {v}");
         let (pu, pv) = seg_ends(line, j, (u, v), &mut at.line_at);
         let (lu, hu) = if at.band_at.0 == at.epoch && at.band_at.1 == u {
@@ -1532,6 +1726,167 @@ fn inside_run(
         emit.push_one((u, v), (lo, hi), (lu, hu, lv, hv), at.epoch, left);
         at.u = v;
     }
+}
+
+/// The lowest and the highest value of the polyline `pts` (X strictly increasing) at
+/// page X `u`, at `v` and at its vertices between, with the segment that holds `v` from
+/// the left; the search starts at segment `j` (at or before `u`'s). `None` if a point of
+/// the segments from `u` to `v` is not finite (a break in an anchor).
+fn range_over(pts: &[DVec2], mut j: usize, u: f64, v: f64) -> Option<(f64, f64, usize)> {
+    while pts[j + 1].x <= u {
+        j += 1;
+    }
+    let finite = |p: DVec2| p.y.is_finite();
+    if !finite(pts[j]) || !finite(pts[j + 1]) {
+        return None;
+    }
+    let at_u = seg_at(pts, j, u);
+    let (mut lo, mut hi) = (at_u, at_u);
+    while pts[j + 1].x < v {
+        j += 1;
+        let y = pts[j].y;
+        if !finite(pts[j + 1]) {
+            return None;
+        }
+        if y < lo {
+            lo = y;
+        }
+        if y > hi {
+            hi = y;
+        }
+    }
+    let at_v = seg_at(pts, j, v);
+    if at_v < lo {
+        lo = at_v;
+    }
+    if at_v > hi {
+        hi = at_v;
+    }
+    Some((lo, hi, j))
+}
+
+/// [`inside_run`] at the start of a slab (page X `at.u`): passes the slabs ahead a block
+/// at a time — the rest of the nearest block, then whole ones ([`Ahead`]) — while the line
+/// and its anchor lie inside their one band with room to spare, deeper than `depth`. It
+/// writes them back and notes the deep stretch as the run's steps would, one step per
+/// slab vertex, on the same values: the slabs as they were, one deep stretch from where
+/// it starts to where it stops. "Room to spare" is margin beyond rounding: the lowest
+/// upper bound of the block less the highest value of the line must exceed the depth
+/// and [`TOUCH_MM`] (or 64 ulps of the values), and so on, so that every step of the run
+/// would find the same. It passes nothing where the anchor found there starts, ends or
+/// breaks, or another one starts or ends, within the block, nor where the line ends.
+/// Returns whether it passed any slab; the values kept of the last step are then spent.
+fn pass_blocks(
+    (line, b): (&[DVec2], f64),
+    (anchors, spans): (&[AnchorIn], &[(usize, f64, f64)]),
+    depth: f64,
+    at: &mut Cursor,
+    right: &mut Ahead,
+    (emit, left, pieces): (&mut Emitter, &mut Vec<Rec>, &mut Pieces),
+) -> bool {
+    let mut passed = false;
+    while let Some(from) = right.next_block() {
+        // A block is tried once: the rest of it, tried again slab by slab, would cost
+        // more than it can save.
+        if at.tried == from {
+            break;
+        }
+        at.tried = from;
+        let u = at.u;
+        let x1 = right[from].x1;
+        if right[right.len() - 1].x0 != u || x1 > b {
+            break;
+        }
+        let blk = right.summary();
+        if !blk.plain {
+            break;
+        }
+        let Some((pmin, pmax, j)) = range_over(line, at.j, u, x1) else {
+            break;
+        };
+        // The anchor over [u, x1], as `active_anchor` finds it at every step: the first
+        // whose points span all of it without a break, after only anchors that span none
+        // of it; or none at all.
+        let mut q = None;
+        let mut clear = true;
+        for &(n, first, last) in spans {
+            if x1 <= first || u >= last {
+                continue;
+            }
+            clear = first <= u && x1 <= last;
+            if clear {
+                match range_over(anchors[n].0, at.anchors.2[n], u, x1) {
+                    Some((qmin, qmax, _)) => q = Some((qmin, qmax)),
+                    None => clear = false,
+                }
+            }
+            break;
+        }
+        if !clear {
+            break;
+        }
+        let (qmin, qmax) = q.unwrap_or((pmin, pmax));
+        let scale = [blk.lo_max, blk.hi_min, pmin, pmax, qmin, qmax]
+            .iter()
+            .fold(0.0, |m: f64, v| if v.abs() > m { v.abs() } else { m });
+        let e = TOUCH_MM + 64.0 * f64::EPSILON * scale;
+        let (lo_top, hi_bottom) = (blk.lo_max + e, blk.hi_min - e);
+        let (above, below) = ((pmin - e) - lo_top, hi_bottom - (pmax + e));
+        let dd = depth * depth;
+        let deep = above > 0.0
+            && below > 0.0
+            && above * above > dd * blk.lo_sec2
+            && below * below > dd * blk.hi_sec2;
+        let anchor_inside = q.is_none() || (qmin - e >= lo_top && qmax + e <= hi_bottom);
+        if !(deep && anchor_inside) {
+            break;
+        }
+        while right.len() > from {
+            let r = right.pop().expect("the block's records");
+            at.epoch += 1;
+            at.steps += 1;
+            let ends = (r.lo0, r.hi0, r.lo1, r.hi1);
+            emit.push_one(
+                (r.x0, r.x1),
+                (Lin::lo_of(&r), Lin::hi_of(&r)),
+                ends,
+                at.epoch,
+                left,
+            );
+        }
+        pieces.deep((u, x1));
+        #[cfg(test)]
+        PASSED.with(|c| c.set(c.get() + 1));
+        at.u = x1;
+        at.group_end = x1;
+        at.j = j;
+        passed = true;
+    }
+    if passed {
+        // Interpolating again gives the same bits as the values the steps would keep.
+        at.line_at = (usize::MAX, f64::NAN, 0.0);
+        at.anchor_at = (usize::MAX, f64::NAN, 0.0);
+    }
+    passed
+}
+
+#[cfg(test)]
+thread_local! {
+    /// Tests turn [`pass_blocks`] off to hold it to the inside runs' own steps, and count
+    /// how often it is asked.
+    static BLOCK_PASS: std::cell::Cell<(bool, usize)> = const { std::cell::Cell::new((true, 0)) };
+    /// How many times [`pass_blocks`] passed a block (or the rest of one).
+    static PASSED: std::cell::Cell<usize> = const { std::cell::Cell::new(0) };
+}
+
+/// Whether inside runs may pass blocks of slabs ([`pass_blocks`]; always, but in tests
+/// that turn it off).
+#[inline]
+fn block_pass_on() -> bool {
+    #[cfg(test)]
+    return switched_on(&BLOCK_PASS);
+    #[cfg(not(test))]
+    true
 }
 
 #[cfg(test)]
@@ -3634,6 +3989,17 @@ mod one_side {
         assert!(runs > 200, "only {runs} inside runs entered");
     }
 
+    /// The same wave: its hidden rows pass whole blocks of slabs ([`pass_blocks`]), and
+    /// that changes neither the drawing nor any slab of the silhouette.
+    #[test]
+    fn a_wave_is_the_same_without_passing_blocks() {
+        PASSED.with(|c| c.set(0));
+        let (same, _) = both_ways(&BLOCK_PASS, &wave(6.0, 0.3, 0.4), 0.4, false);
+        let passed = PASSED.with(|c| c.get());
+        assert!(same, "passing blocks changes the drawing or the silhouette");
+        assert!(passed > 10, "only {passed} blocks passed");
+    }
+
     /// A line and its anchor, if any, as points.
     type Fed = (Vec<(f64, f64)>, Option<Vec<(f64, f64)>>);
 
@@ -3720,6 +4086,156 @@ mod one_side {
         }
     }
 
+    /// A band over page X `x0` to `x1` (whole numbers) whose lower edge zigzags by `amp`
+    /// (a slab per unit, so a block per 16), bounded above at 10.
+    fn zigzag(x0: i32, x1: i32, amp: f64) -> Vec<Fed> {
+        let lower: Vec<(f64, f64)> = (x0..=x1)
+            .map(|i| (i as f64, if i % 2 == 0 { 0.0 } else { amp }))
+            .collect();
+        vec![
+            (lower.clone(), None),
+            (vec![(x0 as f64, 10.0), (x1 as f64, 10.0)], Some(lower)),
+        ]
+    }
+
+    /// Passing blocks stops where the runs must step slab by slab: at a zero-width slab,
+    /// a slab of two bands, a gap at a block's end or within a block, an anchor that
+    /// leaves the band, breaks or ends, a line that ends, and a line that comes within
+    /// the shallow depth of a bound before it leaves the band. In each case a hidden line
+    /// runs into the obstacle from blocks it can pass; the pieces (their reaches too) and
+    /// the silhouette are the same as without passing blocks, and some block was passed.
+    #[test]
+    fn passing_blocks_stops_where_the_runs_must_step() {
+        let flat = |x0: f64, x1: f64, y: f64| vec![(x0, y), (x1, y)];
+        let hidden = |anchor: Option<Vec<(f64, f64)>>| -> Fed {
+            (
+                vec![(0.5, 5.0), (30.2, 5.5), (61.7, 4.5), (99.5, 5.0)],
+                anchor,
+            )
+        };
+        let below = || Some(flat(0.0, 100.0, 4.0));
+        let with = |mut lines: Vec<Fed>, more: Vec<Fed>| {
+            lines.extend(more);
+            lines
+        };
+        let band_0_100 = || zigzag(0, 100, 0.1);
+        let cases: Vec<(&str, Vec<Fed>)> = vec![
+            (
+                "zero width",
+                with(
+                    band_0_100(),
+                    vec![(vec![(50.0, 2.0), (50.0, 3.0)], None), hidden(below())],
+                ),
+            ),
+            (
+                "two bands",
+                with(
+                    with(band_0_100(), band(40.0, 60.0, 20.0, 21.0)),
+                    vec![hidden(below())],
+                ),
+            ),
+            // 39 slabs of one band, then 5 of two: the leftmost of those is split between
+            // two blocks, its lower or its upper band alone in the block to the left.
+            (
+                "two bands across a block's end, above",
+                with(
+                    with(band_0_100(), band(56.0, 61.0, 20.0, 21.0)),
+                    vec![hidden(below())],
+                ),
+            ),
+            (
+                "two bands across a block's end, below",
+                with(
+                    with(band_0_100(), band(56.0, 61.0, -21.0, -20.0)),
+                    vec![hidden(below())],
+                ),
+            ),
+            // 48 slabs after the gap: it falls where a block ends; 47: within one.
+            (
+                "gap at a block's end",
+                with(
+                    with(zigzag(0, 47, 0.1), zigzag(52, 100, 0.1)),
+                    vec![hidden(below())],
+                ),
+            ),
+            (
+                "gap within a block",
+                with(
+                    with(zigzag(0, 47, 0.1), zigzag(53, 100, 0.1)),
+                    vec![hidden(below())],
+                ),
+            ),
+            (
+                "anchor that leaves the band",
+                with(
+                    band_0_100(),
+                    vec![hidden(Some(vec![
+                        (0.0, 4.0),
+                        (40.0, 4.0),
+                        (50.0, 12.0),
+                        (60.0, 4.0),
+                        (100.0, 4.0),
+                    ]))],
+                ),
+            ),
+            (
+                "anchor with a break",
+                with(
+                    band_0_100(),
+                    vec![hidden(Some(vec![
+                        (0.0, 4.0),
+                        (45.0, 4.0),
+                        (50.0, f64::NAN),
+                        (55.0, 12.0),
+                        (100.0, 12.0),
+                    ]))],
+                ),
+            ),
+            (
+                "anchor that ends",
+                with(band_0_100(), vec![hidden(Some(flat(0.0, 57.3, 4.0)))]),
+            ),
+            (
+                "line that ends",
+                with(
+                    band_0_100(),
+                    vec![(vec![(0.5, 5.0), (30.2, 5.5), (57.3, 5.0)], None)],
+                ),
+            ),
+            // Within 0.02 of the flat lower bound from 20 to 50, out of the band at 53:
+            // the piece seen there reaches back to where the line was last deep.
+            (
+                "shallow",
+                with(
+                    zigzag(0, 100, 0.0),
+                    vec![(
+                        vec![
+                            (0.5, 5.0),
+                            (19.0, 5.0),
+                            (20.0, 0.012),
+                            (50.0, 0.012),
+                            (53.0, -2.0),
+                            (56.0, 5.0),
+                            (99.5, 5.0),
+                        ],
+                        below(),
+                    )],
+                ),
+            ),
+        ];
+        for (name, lines) in cases {
+            PASSED.with(|c| c.set(0));
+            BLOCK_PASS.with(|c| c.set((true, 0)));
+            let fast = sweep_text(&lines);
+            let passed = PASSED.with(|c| c.get());
+            BLOCK_PASS.with(|c| c.set((false, 0)));
+            let general = sweep_text(&lines);
+            BLOCK_PASS.with(|c| c.set((true, 0)));
+            assert_eq!(fast, general, "{name}: passing blocks changes the sweep");
+            assert!(passed > 0, "{name}: no block passed");
+        }
+    }
+
     /// A wave with rows close together: most strip pieces behind its crests are hidden
     /// whole, and settling them without the sweep ([`Horizon::hidden_whole`]) changes
     /// neither the drawing nor any slab of the silhouette.
@@ -3761,6 +4277,8 @@ mod one_side {
             prop_assert!(same, "the one-side steps change the drawing or the silhouette");
             let (same, _) = both_ways(&INSIDE_RUN, &h, slant, want_hidden);
             prop_assert!(same, "the inside runs change the drawing or the silhouette");
+            let (same, _) = both_ways(&BLOCK_PASS, &h, slant, want_hidden);
+            prop_assert!(same, "passing blocks changes the drawing or the silhouette");
             // Hidden pieces are settled only where hidden runs are not wanted.
             let (same, _) = both_ways(&HIDDEN_WHOLE, &h, slant, false);
             prop_assert!(same, "settling hidden pieces changes the drawing or the silhouette");
