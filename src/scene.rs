@@ -272,11 +272,13 @@ pub fn check_range(what: &str, (lo, hi): (f64, f64)) -> Result<()> {
             ),
         ));
     }
-    if !(1.0 / (0.5 * hi - 0.5 * lo)).is_finite() {
+    // The page's millimetres per unit of the range reach the page's size over the half
+    // width: on the largest page that must stay finite, or the projection overflows.
+    if !(MAX_PAGE_MM / (0.5 * hi - 0.5 * lo)).is_finite() {
         return Err(Error::setting(
             what,
             format!(
-                "the range {}:{} is too narrow to scale (its width is below 1e-307)",
+                "the range {}:{} is too narrow to scale (its width is below about 1.1e-304)",
                 num(lo),
                 num(hi)
             ),
@@ -2645,6 +2647,29 @@ pub fn plot_with_stats(scene: &Scene) -> Result<(Drawing, Stats)> {
 mod tests {
     use super::*;
     use proptest::prelude::*;
+
+    /// A range narrower than the largest page's millimetres can scale is an error that
+    /// names it: the fuzz target's x range of 0 to 2.2e−308 passed the old test (the
+    /// reciprocal of its half width is finite) and overflowed the projection's x column.
+    #[test]
+    fn ranges_too_narrow_to_scale_are_errors() {
+        let tiny = check_range("--x-range", (0.0, 2.2250738585072014e-308));
+        let text = format!("{}", tiny.expect_err("a width of 2.2e-308"));
+        assert!(
+            text.contains("--x-range") && text.contains("too narrow"),
+            "{text}"
+        );
+        assert!(check_range("--x-range", (0.0, 1.2e-304)).is_ok());
+        assert!(check_range("--x-range", (0.0, 1.1e-304)).is_err());
+        let mut scene = Scene::new(Expression::parse("abs(x)+abs(z)+1e12").unwrap());
+        scene.x_range = (0.0, 1e-300);
+        let d = plot(&scene).expect("a narrow range that scales");
+        assert!(
+            d.projection.iter().flatten().all(|v| v.is_finite()),
+            "{:?}",
+            d.projection
+        );
+    }
 
     proptest! {
         #![proptest_config(crate::proptest_config(64))]
