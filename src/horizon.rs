@@ -552,6 +552,9 @@ struct Block {
     /// [`deeper_than`] computes it.
     lo_sec2: f64,
     hi_sec2: f64,
+    /// The largest magnitude of any bound's end value: the scale of the bounds' rounding
+    /// (see [`pass_blocks`]).
+    mag: f64,
 }
 
 impl Block {
@@ -567,6 +570,13 @@ impl Block {
             hi_min: if r.hi1 < r.hi0 { r.hi1 } else { r.hi0 },
             lo_sec2: 1.0 + sl * sl,
             hi_sec2: 1.0 + sh * sh,
+            mag: [r.lo0, r.lo1, r.hi0, r.hi1].iter().fold(0.0, |m: f64, v| {
+                if v.abs() > m {
+                    v.abs()
+                } else {
+                    m
+                }
+            }),
         }
     }
 
@@ -589,6 +599,9 @@ impl Block {
             }
             if b.hi_sec2 > m.hi_sec2 {
                 m.hi_sec2 = b.hi_sec2;
+            }
+            if b.mag > m.mag {
+                m.mag = b.mag;
             }
         }
         m
@@ -1729,10 +1742,12 @@ fn inside_run(
 }
 
 /// The lowest and the highest value of the polyline `pts` (X strictly increasing) at
-/// page X `u`, at `v` and at its vertices between, with the segment that holds `v` from
-/// the left; the search starts at segment `j` (at or before `u`'s). `None` if a point of
-/// the segments from `u` to `v` is not finite (a break in an anchor).
-fn range_over(pts: &[DVec2], mut j: usize, u: f64, v: f64) -> Option<(f64, f64, usize)> {
+/// page X `u`, at `v` and at its vertices between, the largest magnitude of the
+/// vertices of the segments from `u` to `v` (the far ends of the first and the last
+/// included: interpolation's rounding scales with them), and the segment that holds `v`
+/// from the left; the search starts at segment `j` (at or before `u`'s). `None` if a
+/// point of those segments is not finite (a break in an anchor).
+fn range_over(pts: &[DVec2], mut j: usize, u: f64, v: f64) -> Option<(f64, f64, f64, usize)> {
     while pts[j + 1].x <= u {
         j += 1;
     }
@@ -1742,6 +1757,7 @@ fn range_over(pts: &[DVec2], mut j: usize, u: f64, v: f64) -> Option<(f64, f64, 
     }
     let at_u = seg_at(pts, j, u);
     let (mut lo, mut hi) = (at_u, at_u);
+    let mut mag = pts[j].y.abs();
     while pts[j + 1].x < v {
         j += 1;
         let y = pts[j].y;
@@ -1762,7 +1778,12 @@ fn range_over(pts: &[DVec2], mut j: usize, u: f64, v: f64) -> Option<(f64, f64, 
     if at_v > hi {
         hi = at_v;
     }
-    Some((lo, hi, j))
+    for y in [lo, hi, pts[j + 1].y] {
+        if y.abs() > mag {
+            mag = y.abs();
+        }
+    }
+    Some((lo, hi, mag, j))
 }
 
 /// [`inside_run`] at the start of a slab (page X `at.u`): passes the slabs ahead a block
@@ -1772,8 +1793,13 @@ fn range_over(pts: &[DVec2], mut j: usize, u: f64, v: f64) -> Option<(f64, f64, 
 /// slab vertex, on the same values: the slabs as they were, one deep stretch from where
 /// it starts to where it stops. "Room to spare" is margin beyond rounding: the lowest
 /// upper bound of the block less the highest value of the line must exceed the depth
-/// and [`TOUCH_MM`] (or 64 ulps of the values), and so on, so that every step of the run
-/// would find the same. It passes nothing where the anchor found there starts, ends or
+/// and [`TOUCH_MM`] or 64 ulps of the largest value interpolated from, and so on, so that
+/// every step of the run would find the same. (`lerp` stays within its two end values
+/// unless its parameter rounds to 1 short of the end; then it is within half an ulp of
+/// their difference. So the scale is that of every end value it reads: the bounds' ends,
+/// and the vertices of the line's and the anchor's segments, the far ends of the first
+/// and the last too. Taken from the values at the steps alone, a segment from a vertex at
+/// 1e15 mm would go by unseen.) It passes nothing where the anchor found there starts, ends or
 /// breaks, or another one starts or ends, within the block, nor where the line ends.
 /// Returns whether it passed any slab; the values kept of the last step are then spent.
 fn pass_blocks(
@@ -1801,13 +1827,14 @@ fn pass_blocks(
         if !blk.plain {
             break;
         }
-        let Some((pmin, pmax, j)) = range_over(line, at.j, u, x1) else {
+        let Some((pmin, pmax, pmag, j)) = range_over(line, at.j, u, x1) else {
             break;
         };
         // The anchor over [u, x1], as `active_anchor` finds it at every step: the first
         // whose points span all of it without a break, after only anchors that span none
         // of it; or none at all.
         let mut q = None;
+        let mut qmag = 0.0;
         let mut clear = true;
         for &(n, first, last) in spans {
             if x1 <= first || u >= last {
@@ -1816,7 +1843,7 @@ fn pass_blocks(
             clear = first <= u && x1 <= last;
             if clear {
                 match range_over(anchors[n].0, at.anchors.2[n], u, x1) {
-                    Some((qmin, qmax, _)) => q = Some((qmin, qmax)),
+                    Some((qmin, qmax, m, _)) => (q, qmag) = (Some((qmin, qmax)), m),
                     None => clear = false,
                 }
             }
@@ -1826,9 +1853,9 @@ fn pass_blocks(
             break;
         }
         let (qmin, qmax) = q.unwrap_or((pmin, pmax));
-        let scale = [blk.lo_max, blk.hi_min, pmin, pmax, qmin, qmax]
+        let scale = [blk.mag, pmag, qmag]
             .iter()
-            .fold(0.0, |m: f64, v| if v.abs() > m { v.abs() } else { m });
+            .fold(0.0, |m: f64, &v| if v > m { v } else { m });
         let e = TOUCH_MM + 64.0 * f64::EPSILON * scale;
         let (lo_top, hi_bottom) = (blk.lo_max + e, blk.hi_min - e);
         let (above, below) = ((pmin - e) - lo_top, hi_bottom - (pmax + e));
@@ -4104,6 +4131,8 @@ mod one_side {
     /// the shallow depth of a bound before it leaves the band. In each case a hidden line
     /// runs into the obstacle from blocks it can pass; the pieces (their reaches too) and
     /// the silhouette are the same as without passing blocks, and some block was passed.
+    /// And where vertices far off the page make interpolation round by more than the
+    /// values at the steps show, the same pieces and silhouette.
     #[test]
     fn passing_blocks_stops_where_the_runs_must_step() {
         let flat = |x0: f64, x1: f64, y: f64| vec![(x0, y), (x1, y)];
@@ -4223,7 +4252,51 @@ mod one_side {
                 ),
             ),
         ];
-        for (name, lines) in cases {
+        // Found by review: far vertices (1e15 mm) whose interpolation rounds by more than
+        // a margin taken from the values at the steps alone; the bound's far end, and the
+        // line's. Nothing need be passed there.
+        let far: Vec<(&str, Vec<Fed>)> = vec![
+            (
+                "far end of a bound",
+                vec![
+                    (
+                        vec![(-2e16, -1e15), (-1e16, -1e15), (0.0, 0.07), (20.0, 0.07)],
+                        None,
+                    ),
+                    (
+                        vec![(-2e16, 10.0), (20.0, 10.0)],
+                        Some(vec![
+                            (-2e16, -1e15),
+                            (-1e16, -1e15),
+                            (0.0, 0.07),
+                            (20.0, 0.07),
+                        ]),
+                    ),
+                    (vec![(-3e16, 0.1), (-0.25, 0.1), (30.0, 0.1)], None),
+                ],
+            ),
+            (
+                "far vertex of the line",
+                vec![
+                    (
+                        vec![(-4.0, -10.0), (-3.0, -10.0), (-0.5, -10.0), (20.0, -10.0)],
+                        None,
+                    ),
+                    (
+                        vec![(-4.0, 0.1), (-3.0, 0.1), (-0.5, 0.1), (20.0, 0.1)],
+                        Some(vec![
+                            (-4.0, -10.0),
+                            (-3.0, -10.0),
+                            (-0.5, -10.0),
+                            (20.0, -10.0),
+                        ]),
+                    ),
+                    (vec![(-1e16, -1e15), (0.0, 0.07), (30.0, 0.07)], None),
+                ],
+            ),
+        ];
+        let must_pass = cases.len();
+        for (n, (name, lines)) in cases.into_iter().chain(far).enumerate() {
             PASSED.with(|c| c.set(0));
             BLOCK_PASS.with(|c| c.set((true, 0)));
             let fast = sweep_text(&lines);
@@ -4232,7 +4305,7 @@ mod one_side {
             let general = sweep_text(&lines);
             BLOCK_PASS.with(|c| c.set((true, 0)));
             assert_eq!(fast, general, "{name}: passing blocks changes the sweep");
-            assert!(passed > 0, "{name}: no block passed");
+            assert!(passed > 0 || n >= must_pass, "{name}: no block passed");
         }
     }
 
