@@ -26,21 +26,18 @@ fn replay(target: &str, check: fn(&[u8])) {
             if f.extension().is_some_and(|e| e == "md" || e == "txt") {
                 continue;
             }
-            // Inputs that are only slow (seconds in release, far longer in debug).
-            let slow = f
-                .file_name()
-                .is_some_and(|n| n.to_string_lossy().starts_with("slow-"));
-            if slow && std::env::var_os("HORIZON_FUZZ_SLOW").is_none() {
-                eprintln!("skipping {} (set HORIZON_FUZZ_SLOW=1)", f.display());
-                continue;
-            }
-            // Inputs of findings still open (see the README beside them): kept, and
-            // replayed on request, until they are fixed and renamed.
-            let open = f
-                .file_name()
-                .is_some_and(|n| n.to_string_lossy().starts_with("open-"));
-            if open && std::env::var_os("HORIZON_FUZZ_OPEN").is_none() {
-                eprintln!("skipping {} (set HORIZON_FUZZ_OPEN=1)", f.display());
+            // Inputs that are only slow (seconds in release, far longer in debug), and
+            // inputs of findings still open (see the README beside them), kept until they
+            // are fixed and renamed: replayed on request.
+            let name = f.file_name().map(|n| n.to_string_lossy().into_owned());
+            let held = [
+                ("slow-", "HORIZON_FUZZ_SLOW"),
+                ("open-", "HORIZON_FUZZ_OPEN"),
+            ]
+            .into_iter()
+            .find(|(prefix, _)| name.as_deref().is_some_and(|n| n.starts_with(prefix)));
+            if let Some((_, var)) = held.filter(|(_, var)| std::env::var_os(var).is_none()) {
+                eprintln!("skipping {} (set {var}=1)", f.display());
                 continue;
             }
             let data = std::fs::read(&f).unwrap();
