@@ -570,13 +570,7 @@ impl Block {
             hi_min: if r.hi1 < r.hi0 { r.hi1 } else { r.hi0 },
             lo_sec2: 1.0 + sl * sl,
             hi_sec2: 1.0 + sh * sh,
-            mag: [r.lo0, r.lo1, r.hi0, r.hi1].iter().fold(0.0, |m: f64, v| {
-                if v.abs() > m {
-                    v.abs()
-                } else {
-                    m
-                }
-            }),
+            mag: largest_magnitude([r.lo0, r.lo1, r.hi0, r.hi1]),
         }
     }
 
@@ -606,6 +600,14 @@ impl Block {
         }
         m
     }
+}
+
+/// The largest of the magnitudes of `values` (0 for none); a NaN among them counts for
+/// nothing (callers refuse non-finite values on their own).
+fn largest_magnitude<const N: usize>(values: [f64; N]) -> f64 {
+    values
+        .iter()
+        .fold(0.0, |m: f64, v| if v.abs() > m { v.abs() } else { m })
 }
 
 impl std::ops::Deref for Ahead {
@@ -1757,7 +1759,7 @@ fn range_over(pts: &[DVec2], mut j: usize, u: f64, v: f64) -> Option<(f64, f64, 
     }
     let at_u = seg_at(pts, j, u);
     let (mut lo, mut hi) = (at_u, at_u);
-    let mut mag = pts[j].y.abs();
+    let first = pts[j].y;
     while pts[j + 1].x < v {
         j += 1;
         let y = pts[j].y;
@@ -1778,12 +1780,7 @@ fn range_over(pts: &[DVec2], mut j: usize, u: f64, v: f64) -> Option<(f64, f64, 
     if at_v > hi {
         hi = at_v;
     }
-    for y in [lo, hi, pts[j + 1].y] {
-        if y.abs() > mag {
-            mag = y.abs();
-        }
-    }
-    Some((lo, hi, mag, j))
+    Some((lo, hi, largest_magnitude([first, lo, hi, pts[j + 1].y]), j))
 }
 
 /// [`inside_run`] at the start of a slab (page X `at.u`): passes the slabs ahead a block
@@ -1853,9 +1850,7 @@ fn pass_blocks(
             break;
         }
         let (qmin, qmax) = q.unwrap_or((pmin, pmax));
-        let scale = [blk.mag, pmag, qmag]
-            .iter()
-            .fold(0.0, |m: f64, &v| if v > m { v } else { m });
+        let scale = largest_magnitude([blk.mag, pmag, qmag]);
         let e = TOUCH_MM + 64.0 * f64::EPSILON * scale;
         let (lo_top, hi_bottom) = (blk.lo_max + e, blk.hi_min - e);
         let (above, below) = ((pmin - e) - lo_top, hi_bottom - (pmax + e));
