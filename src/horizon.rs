@@ -1672,8 +1672,6 @@ fn inside_run(
                     (emit, left, pieces),
                 )
             {
-                // Scanned again where the passing stopped, as the sweep would find it.
-                at.anchors.0 = f64::NEG_INFINITY;
                 continue;
             }
             // Only a slab of one band and positive width that starts here; anything else
@@ -1796,9 +1794,10 @@ fn range_over(pts: &[DVec2], mut j: usize, u: f64, v: f64) -> Option<(f64, f64, 
 /// their difference. So the scale is that of every end value it reads: the bounds' ends,
 /// and the vertices of the line's and the anchor's segments, the far ends of the first
 /// and the last too. Taken from the values at the steps alone, a segment from a vertex at
-/// 1e15 mm would go by unseen.) It passes nothing where the anchor found there starts, ends or
-/// breaks, or another one starts or ends, within the block, nor where the line ends.
-/// Returns whether it passed any slab; the values kept of the last step are then spent.
+/// 1e15 mm would go by unseen.) It passes nothing where the anchor found there starts,
+/// ends or breaks, or another one starts or ends, within the block, nor where the line
+/// ends. Returns whether it passed any slab; the values kept of the last step, and the
+/// last scan of the anchors, are then spent.
 fn pass_blocks(
     (line, b): (&[DVec2], f64),
     (anchors, spans): (&[AnchorIn], &[(usize, f64, f64)]),
@@ -1885,9 +1884,12 @@ fn pass_blocks(
         passed = true;
     }
     if passed {
-        // Interpolating again gives the same bits as the values the steps would keep.
+        // Interpolating again gives the same bits as the values the steps would keep,
+        // and the anchors scanned again where the passing stopped are those the sweep
+        // would find there.
         at.line_at = (usize::MAX, f64::NAN, 0.0);
         at.anchor_at = (usize::MAX, f64::NAN, 0.0);
+        at.anchors.0 = f64::NEG_INFINITY;
     }
     passed
 }
