@@ -1011,10 +1011,16 @@ impl Horizon {
         fn first_moved(recs: &[Rec], moves: impl Fn(&Rec) -> bool) -> usize {
             recs.iter().rposition(|r| !moves(r)).map_or(0, |i| i + 1)
         }
+        // Most seeks move a record or two one way and none the other: an empty move costs
+        // a drain's set-up and the summaries' bookkeeping for nothing.
         let keep = first_moved(&self.left, |r| r.x1 > x);
-        self.right.extend(self.left.drain(keep..).rev());
+        if keep < self.left.len() {
+            self.right.extend(self.left.drain(keep..).rev());
+        }
         let keep = first_moved(&self.right, |r| r.x1 <= x);
-        self.left.extend(self.right.drain_from(keep));
+        if keep < self.right.len() {
+            self.left.extend(self.right.drain_from(keep));
+        }
     }
 
     /// Merges a run whose X strictly increases.

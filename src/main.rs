@@ -6,6 +6,7 @@
 #![forbid(unsafe_code)]
 
 mod cli;
+mod huge_pages;
 
 use std::io::Write;
 use std::path::Path;
@@ -26,9 +27,13 @@ fn main() -> ExitCode {
     let mut argv: Vec<std::ffi::OsString> = std::env::args_os().collect();
     let result = if argv.get(1).is_some_and(|a| a == "report") {
         argv.remove(1);
-        report(&cli::ReportCli::parse_from(argv))
+        let args = cli::ReportCli::parse_from(argv);
+        huge_pages::restart_for(args.plot.grid.0 * args.plot.grid.1);
+        report(&args)
     } else {
-        run(&cli::Cli::parse_from(argv))
+        let args = cli::Cli::parse_from(argv);
+        huge_pages::restart_for(args.grid.0 * args.grid.1);
+        run(&args)
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -84,7 +89,8 @@ fn run(args: &cli::Cli) -> Result<()> {
              evaluations {}, occluders per interval {}x{}, lines {}\n\
              segments in {}, drawn {}, paths {}, drawn length {:.1} mm, silhouette peak {} bands\n\
              error estimate {:.4} mm\n\
-             strokes {}, inked {:.1} mm, pen-up travel {:.1} mm, pen lifts {}",
+             strokes {}, inked {:.1} mm, pen-up travel {:.1} mm, pen lifts {}\n\
+             huge pages asked of glibc: {}",
             t_parse.as_secs_f64() * 1e3,
             stats.sample_seconds * 1e3,
             stats.hidden_seconds * 1e3,
@@ -104,6 +110,7 @@ fn run(args: &cli::Cli) -> Result<()> {
             plan.inked,
             plan.travel,
             plan.lifts,
+            if huge_pages::asked() { "yes" } else { "no" },
         );
     }
     Ok(())

@@ -586,6 +586,62 @@ fn a_cut_page_draws_the_same_whatever_the_threads() {
     }
 }
 
+/// A plot of 512² samples or more (the binary's `huge_pages::SAMPLES`) starts again with
+/// glibc's huge pages asked for, where the kernel gives them only to those who ask: the
+/// same bytes as without, and `--stats` says which way it ran. A smaller plot, and a user's
+/// own `glibc.malloc.hugetlb=0`, are left alone.
+#[test]
+fn huge_pages_change_the_time_of_a_large_plot_not_its_bytes() {
+    let plot = |grid: &str, tunables: Option<&str>| {
+        let mut cmd = Command::new(env!("CARGO_BIN_EXE_horizon"));
+        cmd.args([
+            "sin(x)*cos(z)",
+            "--grid",
+            grid,
+            "--view",
+            "30,30",
+            "--stats",
+        ]);
+        match tunables {
+            Some(t) => cmd.env("GLIBC_TUNABLES", t),
+            None => cmd.env_remove("GLIBC_TUNABLES"),
+        };
+        let out = cmd.output().unwrap();
+        let err = stderr_of(&out);
+        assert_eq!(out.status.code(), Some(0), "grid {grid}: {err}");
+        let asked = match err
+            .lines()
+            .find_map(|l| l.strip_prefix("huge pages asked of glibc: "))
+        {
+            Some("yes") => true,
+            Some("no") => false,
+            other => panic!("grid {grid}: no huge pages line ({other:?}) in --stats:\n{err}"),
+        };
+        (out.stdout, asked)
+    };
+    let asks = cfg!(all(target_os = "linux", target_env = "gnu"))
+        && std::fs::read_to_string("/sys/kernel/mm/transparent_hugepage/enabled")
+            .is_ok_and(|m| m.split_whitespace().any(|w| w == "[madvise]"));
+    let (large, asked) = plot("512", None);
+    assert_eq!(
+        asked, asks,
+        "512²: huge pages asked for where the kernel needs asking"
+    );
+    let (plain, asked) = plot("512", Some("glibc.malloc.hugetlb=0"));
+    assert!(!asked, "the user's hugetlb=0 stands");
+    assert!(
+        large.len() > 500_000,
+        "a large drawing: {} bytes",
+        large.len()
+    );
+    assert!(
+        large == plain,
+        "with huge pages and without, the bytes differ"
+    );
+    let (_, asked) = plot("512x511", None);
+    assert!(!asked, "a plot under 512² samples is not started again");
+}
+
 #[test]
 fn same_bytes_to_file_and_stdout() {
     let dir = TempDir::new("file-vs-stdout");
