@@ -441,25 +441,26 @@ impl<'a> Pieces<'a> {
     }
 
     /// Adds the visible stretch from `a` to `b`; it continues the current piece if that
-    /// ends exactly at `a`. `b_inner`: `b` is no vertex of the line, only a point on one of
-    /// its segments, that a continuation may drop.
+    /// ends at `a` (within [`JOIN_MM`]). `b_inner`: `b` is no vertex of the line, only a
+    /// point on one of its segments, that a continuation may drop.
     fn add(&mut self, a: DVec2, b: DVec2, significant: bool, b_inner: bool, kind: Kind) {
         if a == b {
             return;
         }
         self.first.get_or_insert(a.x);
+        let points = &mut self.buf.points;
         if self.cur.is_some()
             && self.kind == kind
-            && self
-                .buf
-                .points
-                .last()
-                .is_some_and(|l| l.distance(a) <= JOIN_MM)
+            && points.last().is_some_and(|l| l.distance(a) <= JOIN_MM)
         {
-            if self.last_inner {
-                self.buf.points.pop();
-            }
             self.ahead = None;
+            match points.last_mut() {
+                // A stretch that starts at an inner point runs on along its segment (past
+                // the segment's end the point would be a vertex): `b` takes its place.
+                Some(last) if self.last_inner && *last == a => *last = b,
+                _ if self.last_inner => continue_past_gap(points, a, b),
+                _ => points.push(b),
+            }
         } else {
             self.close(a.x);
             self.cur = Some(self.buf.points.len());
@@ -467,8 +468,8 @@ impl<'a> Pieces<'a> {
             self.head = if self.back < a.x { self.back } else { a.x };
             self.ahead = None;
             self.buf.points.push(a);
+            self.buf.points.push(b);
         }
-        self.buf.points.push(b);
         self.last_inner = b_inner;
         self.significant |= significant;
     }
@@ -503,6 +504,32 @@ impl<'a> Pieces<'a> {
         }
         self.significant = false;
     }
+}
+
+/// [`Pieces::add`] where the piece ends at an inner point and the stretch from `a` to `b`
+/// that continues it starts not there but a hair on (within [`JOIN_MM`]: a tie left out
+/// between them, most often a slab an ulp wide). A vertex of the line can lie in that
+/// hair, and the stretch then runs along the next segment: dropping the inner point for
+/// `b`, as when the stretch starts at it, would cut across the corner (by 7 mm in the fuzz
+/// finding `far-slanted-retrace`, where the chord then lay along a later part of the line,
+/// which was drawn twice). So `a` takes the inner point's place, unless the chord from the
+/// point before to `b` passes within [`JOIN_MM`] of the inner point (all on one segment):
+/// then neither is needed.
+#[cold]
+#[inline(never)]
+fn continue_past_gap(points: &mut Vec<DVec2>, a: DVec2, b: DVec2) {
+    if let Some(inner) = points.pop() {
+        let cut_across = points.last().is_none_or(|&before| {
+            let (chord, to_inner) = (b - before, inner - before);
+            let off = chord.perp_dot(to_inner).abs() / chord.length();
+            // A chord of no length gives NaN: `a` is kept.
+            off.is_nan() || off > JOIN_MM
+        });
+        if cut_across {
+            points.push(a);
+        }
+    }
+    points.push(b);
 }
 
 impl Drop for Pieces<'_> {
@@ -2980,6 +3007,22 @@ mod tests {
             .into_iter()
             .map(|p| p.into_iter().map(|v| (v.x, v.y)).collect())
             .collect()
+    }
+
+    #[test]
+    fn a_continuation_past_a_gap_keeps_the_corner_it_turns() {
+        let before = DVec2::new(0.0, 0.0);
+        let inner = DVec2::new(7.0, 7.0 - 1e-12);
+        // Past the vertex (7, 7), on the next segment toward (172000, 0).
+        let (a, b) = (DVec2::new(7.0 + 1e-12, 7.0), DVec2::new(100.0, 6.996));
+        let mut points = vec![before, inner];
+        continue_past_gap(&mut points, a, b);
+        assert_eq!(points, [before, a, b]);
+        // All on one segment: the chord passes through the inner point, which goes.
+        let (a, b) = (DVec2::new(7.0 + 1e-12, 7.0 + 1e-12), DVec2::new(9.0, 9.0));
+        let mut points = vec![before, inner];
+        continue_past_gap(&mut points, a, b);
+        assert_eq!(points, [before, b]);
     }
 
     fn close(a: &[Vec<(f64, f64)>], b: &[Vec<(f64, f64)>]) -> bool {

@@ -985,3 +985,13 @@ fn a_tie_is_cut_from_a_piece_but_a_crossing_is_not() {
         "slope 7e-6 against 0: not parallel, drawn whole, got {drawn} in {pieces:?}"
     );
 }
+
+/// At azimuth 45 the two families' grid vertices fall on the same page X, so a visible
+/// stretch often resumes a hair past a vertex, after a tie left out: the piece must turn
+/// the corner there, not cut across it (as it did before the fix of the fuzz finding
+/// `far-slanted-retrace`: "a stretch … that is not on one segment of the line"; a corner
+/// of `floor(x)*z` at grid 200 was cut by 0.06 mm).
+#[test]
+fn spiky_wireframe_at_45_turns_its_corners() {
+    fixed("sin(20*x)*sin(20*z)", 40, Lines::Both, 45.0, 10.0);
+}

@@ -411,3 +411,65 @@ fn huge_values_stay_on_the_page() {
         }
     }
 }
+
+/// Failed at 05d7000 and a97330c (found by the engine target), fixed in session 13.
+/// regressions/engine/far-slanted-retrace (was open-far-slanted-retrace)
+#[test]
+fn a_continuation_past_a_vertex_keeps_the_corner() {
+    let start = pts(&[
+        (0.0, 5e-324),
+        (-0.75, -8.700000000000001),
+        (3.0, -8.0),
+        (2.25, -8.0),
+        (6.0, -8.0),
+        (5.25, -8.0),
+    ]);
+    let mut second = start.clone();
+    second.extend(pts(&[
+        (5.249999999999999, -7.999999999999999),
+        (5.249999999999995, -4.6000000000000005),
+        (5.249999999999982, -4.599999999999988),
+    ]));
+    let mut third = start.clone();
+    third.extend(pts(&[
+        (-1e12, -7.999999999999999),
+        (-1e12, 7.0),
+        (7.0, 7.0),
+        (-9.600000000000001, 7.0),
+        (-287.745, -1e12),
+        (7.0, -3.5),
+        (-1e12, 0.0),
+        (4.243991582e-314, 0.0),
+        (0.0, -1e12),
+        (-1.0, -2.0),
+        (-8.0, -4.800000000000001),
+        (7.0, -4.8),
+        (6.999999, 1.390458961987904e-309),
+        (-1e12, 1.39045896198789e-309),
+        (-1e12, -3.0),
+    ]));
+    let mut engine = Horizon::new(0.01);
+    let mut buf = PieceBuf::default();
+    for line in [&start, &second, &third] {
+        buf.clear();
+        engine.process_into(line, &[], &mut buf, None);
+    }
+    let corner = DVec2::new(7.0, 7.0);
+    let line = pts(&[
+        (0.0, 0.0),
+        (2.0, 0.0),
+        (2.0, 2.0),
+        (2.0, -2.0),
+        (2.0, -1.0),
+        (-2.0, -8.0),
+        (7.0, 7.0),
+        (172000.0, 0.0),
+        (0.0, 0.0),
+    ]);
+    let pieces = engine.process(&line, None);
+    // Was (2.8, 0) straight to (172000, 0), along the line's way back to (7, 0).
+    assert!(
+        pieces.iter().flatten().any(|p| p.distance(corner) < 1e-6),
+        "the corner (7, 7) is cut: {pieces:?}"
+    );
+}
