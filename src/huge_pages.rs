@@ -9,20 +9,20 @@
 //! process starts: so a large plot starts the binary again, once, with the tunable added
 //! to the environment. The drawing is the same either way; only the time differs.
 //!
-//! Huge pages alone gain little, and lose from grid 1400 on: glibc gives freed memory back
-//! to the kernel (trims its heaps), and what is taken again comes as fresh huge pages,
-//! each cleared whole at its first touch however little of it is used. So the restart
-//! also keeps freed memory for reuse (`glibc.malloc.trim_threshold`, 4 GiB), unless the
-//! user has set that tunable. Peak memory stays within 1 % either way; the memory is
-//! given back when the plot ends.
+//! The restart also keeps freed memory for reuse (`glibc.malloc.trim_threshold`, 4 GiB),
+//! unless the user has set that tunable: glibc would give it back to the kernel (trim its
+//! heaps) and take it again as fresh pages, to be faulted and cleared again. At grid 1000
+//! that leaves 7,500 faults of the 9,000 with huge pages alone. Peak memory grows by 1 to
+//! 2 %; all of it is given back when the plot ends.
 //!
 //! Nothing is done where the tunable is set already (to any value: `GLIBC_TUNABLES=
 //! glibc.malloc.hugetlb=0` turns this off), where the kernel gives huge pages to all
 //! memory anyway or to none, or for a small plot, whose faults cost less than starting
 //! again. If the binary cannot be started again, the plot goes on without.
 
-/// Grid samples from which a plot is started again with huge pages: at 512² the faults
-/// cost about 10 ms, starting again about 1 ms.
+/// Grid samples from which a plot is started again with huge pages: at 512² they save
+/// about 15 ms of system time (5 ms of wall time on two cores), and starting again costs
+/// about 1 ms.
 pub const SAMPLES: usize = 1 << 18;
 
 /// The glibc tunable that has `malloc` ask the kernel for huge pages for its large blocks.
