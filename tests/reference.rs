@@ -433,11 +433,13 @@ fn check_scene(case: &SceneCase, n: usize) -> Result<Totals, String> {
 }
 
 fn scene_case() -> impl Strategy<Value = SceneCase> {
+    // The diagonals too: with a square grid, vertices of many lines share a page X there.
     let az = prop_oneof![
         1 => Just(0.0),
         1 => Just(90.0),
         1 => Just(180.0),
         1 => Just(270.0),
+        1 => prop::sample::select(vec![45.0, 135.0, 225.0, 315.0]),
         4 => 0.0..360.0f64,
     ];
     let el = prop_oneof![
@@ -456,7 +458,10 @@ fn scene_case() -> impl Strategy<Value = SceneCase> {
     (
         prop::collection::vec(term(), 1..=3),
         -1.0..1.0f64,
-        (2usize..=25, 2usize..=25),
+        prop_oneof![
+            (2usize..=25, 2usize..=25),
+            (2usize..=25).prop_map(|n| (n, n))
+        ],
         lines,
         (occlusion, refine),
         az,
@@ -994,4 +999,23 @@ fn a_tie_is_cut_from_a_piece_but_a_crossing_is_not() {
 #[test]
 fn spiky_wireframe_at_45_turns_its_corners() {
     fixed("sin(20*x)*sin(20*z)", 40, Lines::Both, 45.0, 10.0);
+}
+
+/// Found by the random surfaces once they looked at the diagonals with square grids: at
+/// azimuth 225, elevation 0, a piece of the bump's x-line continued a hair past the
+/// vertex (116.875, 107.272) and cut across it, 1.2 mm off the line, before the fix of
+/// `far-slanted-retrace`; with the page cut in two or not.
+#[test]
+fn a_bump_seen_level_along_the_diagonal_turns_its_corners() {
+    let case = SceneCase {
+        expr: "(-1.729)*exp(-((x-(-2.584))^2+(z-0.000)^2)/0.300)+0.000".to_string(),
+        grid: (5, 5),
+        lines: Lines::X,
+        occlusion: Occlusion::Lines,
+        refine: Refine::Uniform(2),
+        az: 225.0,
+        el: 0.0,
+    };
+    check_scene(&case, 16).unwrap_or_else(|e| panic!("{e}"));
+    check_cut_scene(&case, 0.5, 16).unwrap_or_else(|e| panic!("{e}"));
 }

@@ -181,17 +181,22 @@ pub fn check_line(
         ))
     };
     // Every piece is a polyline along the line (to 1e-7 mm: where slabs 1e-9 mm wide meet a
-    // steep segment the engine's crossings are that far off it).
+    // steep segment the engine's crossings are that far off it): each stretch on one
+    // segment, or across vertices that lie on it (a straight run of several segments).
+    let on = |p: DVec2, s: &[DVec2]| {
+        s[0].is_finite() && s[1].is_finite() && dist_to_segment(p, s[0], s[1]) < 1e-7
+    };
     for (n, piece) in pieces.iter().enumerate() {
         if piece.len() < 2 || piece.iter().any(|p| !p.is_finite()) {
             return fail(format!("piece {n} is degenerate: {piece:?}"));
         }
         for w in piece.windows(2) {
-            let on_one = pts.windows(2).any(|s| {
-                s[0].is_finite()
-                    && s[1].is_finite()
-                    && dist_to_segment(w[0], s[0], s[1]) < 1e-7
-                    && dist_to_segment(w[1], s[0], s[1]) < 1e-7
+            let segs: Vec<&[DVec2]> = pts.windows(2).collect();
+            let on_one = (0..segs.len()).any(|i| {
+                on(w[0], segs[i])
+                    && (i..segs.len())
+                        .take_while(|&j| j == i || dist_to_segment(segs[j][0], w[0], w[1]) < 1e-7)
+                        .any(|j| on(w[1], segs[j]))
             });
             if !on_one {
                 return fail(format!(
