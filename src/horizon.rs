@@ -390,7 +390,8 @@ struct Pieces<'a> {
     cur: Option<usize>,
     significant: bool,
     /// The last point of the current piece lies inside a straight segment of the line (a
-    /// silhouette breakpoint), so a stretch that continues from it can replace it.
+    /// silhouette breakpoint), and so does the point before it or at the segment's start,
+    /// so a stretch that continues from it along the segment can replace it.
     last_inner: bool,
     /// The kind of the current piece.
     kind: Kind,
@@ -449,6 +450,7 @@ impl<'a> Pieces<'a> {
         }
         self.first.get_or_insert(a.x);
         let points = &mut self.buf.points;
+        let mut replaceable = b_inner;
         if self.cur.is_some()
             && self.kind == kind
             && points.last().is_some_and(|l| l.distance(a) <= JOIN_MM)
@@ -458,7 +460,14 @@ impl<'a> Pieces<'a> {
                 // A stretch that starts at an inner point runs on along its segment (past
                 // the segment's end the point would be a vertex): `b` takes its place.
                 Some(last) if self.last_inner && *last == a => *last = b,
-                _ if self.last_inner => continue_past_gap(points, a, b),
+                // Past a gap `b` stays, inner or not: the point before it may lie on the
+                // segment before the vertex passed, and a chord from there that went on
+                // along `b`'s segment would leave the vertex farther behind at each step
+                // (8.7e-7 mm after five vertices of a nearly straight line at view 135,0).
+                _ if self.last_inner => {
+                    continue_past_gap(points, a, b);
+                    replaceable = false;
+                }
                 _ => points.push(b),
             }
         } else {
@@ -470,7 +479,7 @@ impl<'a> Pieces<'a> {
             self.buf.points.push(a);
             self.buf.points.push(b);
         }
-        self.last_inner = b_inner;
+        self.last_inner = replaceable;
         self.significant |= significant;
     }
 

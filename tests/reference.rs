@@ -1019,3 +1019,52 @@ fn a_bump_seen_level_along_the_diagonal_turns_its_corners() {
     check_scene(&case, 16).unwrap_or_else(|e| panic!("{e}"));
     check_cut_scene(&case, 0.5, 16).unwrap_or_else(|e| panic!("{e}"));
 }
+
+/// Found with `PROPTEST_CASES=3000` and other seeds (a helper's hunt: 8 cases, all at
+/// elevation 0 on a diagonal): lines that lie along the silhouette, reached at each vertex
+/// by a crossing a few ulps short of it. Each continuation past such a gap dropped the point
+/// as allowed (within `JOIN_MM` of the chord), but the stretches after it then replaced the
+/// next point, so the chord ran on past the vertex: the middle of five vertices 8.7e-7 mm
+/// off it in the first case, one vertex 7.4e-3 mm off in the second, 1.7e-3 mm in the
+/// third.
+#[test]
+fn lines_along_the_silhouette_keep_their_vertices() {
+    let case = |expr: &str, grid, lines, occlusion, refine, az| SceneCase {
+        expr: expr.to_string(),
+        grid: (grid, grid),
+        lines,
+        occlusion,
+        refine,
+        az,
+        el: 0.0,
+    };
+    for case in [
+        case(
+            "(-0.133)*exp(-((x-(-2.038))^2+(z-0.000)^2)/2.265)+(-0.462)*x*z+0.000",
+            4,
+            Lines::X,
+            Occlusion::Surface,
+            Refine::Uniform(1),
+            135.0,
+        ),
+        case(
+            "(-0.150)*exp(-((x-0.728)^2+(z-0.127)^2)/3.104)+0.000",
+            11,
+            Lines::Z,
+            Occlusion::Lines,
+            Refine::Uniform(1),
+            135.0,
+        ),
+        case(
+            "0.854*exp(-((x-0.000)^2+(z-0.120)^2)/1.481)+0.000",
+            8,
+            Lines::Both,
+            Occlusion::Lines,
+            Refine::Uniform(2),
+            135.0,
+        ),
+    ] {
+        check_scene(&case, 16).unwrap_or_else(|e| panic!("{e}"));
+        check_cut_scene(&case, 0.5, 16).unwrap_or_else(|e| panic!("{e}"));
+    }
+}
