@@ -83,15 +83,15 @@ pub fn restart_for(samples: usize) {
     #[cfg(all(target_os = "linux", target_env = "gnu"))]
     {
         use std::os::unix::process::CommandExt;
-        let now = std::env::var_os("GLIBC_TUNABLES");
-        let Some(tunables) = tunables_with_huge_pages(now.as_deref().and_then(|t| t.to_str()))
-        else {
+        let now = match std::env::var("GLIBC_TUNABLES") {
+            Ok(t) => Some(t),
+            Err(std::env::VarError::NotPresent) => None,
+            // A value that is not UTF-8 is left as it is.
+            Err(std::env::VarError::NotUnicode(_)) => return,
+        };
+        let Some(tunables) = tunables_with_huge_pages(now.as_deref()) else {
             return;
         };
-        // A value that is not UTF-8 is left as it is.
-        if now.as_deref().is_some_and(|t| t.to_str().is_none()) {
-            return;
-        }
         let mode = std::fs::read_to_string("/sys/kernel/mm/transparent_hugepage/enabled");
         if !mode.is_ok_and(|m| asked_only(&m)) {
             return;

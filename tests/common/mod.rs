@@ -186,12 +186,12 @@ pub fn check_line(
     let on = |p: DVec2, s: &[DVec2]| {
         s[0].is_finite() && s[1].is_finite() && dist_to_segment(p, s[0], s[1]) < 1e-7
     };
+    let segs: Vec<&[DVec2]> = pts.windows(2).collect();
     for (n, piece) in pieces.iter().enumerate() {
         if piece.len() < 2 || piece.iter().any(|p| !p.is_finite()) {
             return fail(format!("piece {n} is degenerate: {piece:?}"));
         }
         for w in piece.windows(2) {
-            let segs: Vec<&[DVec2]> = pts.windows(2).collect();
             let on_one = (0..segs.len()).any(|i| {
                 on(w[0], segs[i])
                     && (i..segs.len())
