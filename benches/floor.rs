@@ -371,7 +371,11 @@ fn main() {
         check(items);
         return;
     }
-    let cut = scene::cut_of(items);
+    // The floor's two halves split at horizon's middle cut, the median of the points.
+    let cut = {
+        let cuts = scene::cuts_of(items);
+        cuts.get(cuts.len() / 2).copied()
+    };
     // One pass of one of them, on this thread, for an instruction count (less that of
     // `prepare`, which only prepares).
     match std::env::var("FLOOR_MODE").as_deref() {

@@ -282,7 +282,7 @@ pub struct PieceBuf {
     /// What each piece is.
     pub kinds: Vec<Kind>,
     /// Whether each piece gets farther than the tolerance from the silhouette somewhere.
-    /// Always so, except for a piece with an end at the engine's cut
+    /// Always so, except for a piece with an end at one of the engine's cuts
     /// ([`Horizon::set_cut`]): it may go on beyond the cut, where it may be.
     pub significant: Vec<bool>,
     /// For each piece, the page X to which its first and its last point could be carried
@@ -407,15 +407,15 @@ struct Pieces<'a> {
     run_end: f64,
     /// The page X where the first deep stretch or seen stretch starts.
     first: Option<f64>,
-    /// The engine's cut ([`Horizon::set_cut`]), NaN if none.
-    cut: f64,
+    /// The engine's cuts ([`Horizon::set_cut`]), NaN where none.
+    cuts: [f64; 2],
 }
 
 impl<'a> Pieces<'a> {
     /// Collects the pieces of a run from page X `start` to `end` (increasing) into `buf`.
-    fn new(buf: &'a mut PieceBuf, start: f64, end: f64, cut: f64) -> Self {
+    fn new(buf: &'a mut PieceBuf, start: f64, end: f64, cuts: [f64; 2]) -> Self {
         Pieces {
-            cut,
+            cuts,
             buf,
             cur: None,
             significant: false,
@@ -490,7 +490,7 @@ impl<'a> Pieces<'a> {
             // One that ends at the cut is kept whatever: beyond the cut it may be seen.
             // (Within [`JOIN_MM`]: a line that crosses the cut next to a vertex meets it
             // in a segment too short to be drawn.)
-            let near = |x: f64| (x - self.cut).abs() <= JOIN_MM;
+            let near = |x: f64| self.cuts.iter().any(|&c| (x - c).abs() <= JOIN_MM);
             let at_cut = near(self.buf.points[start].x) || near(end);
             if self.buf.points.len() - start >= 2 && (self.significant || at_cut) {
                 let tail = self.ahead.unwrap_or(next);
@@ -731,9 +731,9 @@ pub struct Horizon {
     peak: usize,
     /// Buffers reused between merges.
     scratch: Scratch,
-    /// The page X of a cut beyond which another engine takes over, NaN if none
-    /// ([`Horizon::set_cut`]).
-    cut: f64,
+    /// The page X of the cuts beyond which other engines take over, one each side of
+    /// the stripe of the page this engine is given, NaN where none ([`Horizon::set_cut`]).
+    cuts: [f64; 2],
     /// The next segment identifier of this engine ([`Horizon::take_ids`]).
     next_id: u64,
     /// The lower and upper bound of each band of the slab being read, over the interval
@@ -793,7 +793,7 @@ impl Horizon {
             scratch: Scratch::default(),
             ends: Vec::new(),
             hidden_last: true,
-            cut: f64::NAN,
+            cuts: [f64::NAN; 2],
             next_id: {
                 static ENGINES: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
                 let n = ENGINES.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
@@ -816,9 +816,13 @@ impl Horizon {
     /// engine takes them over: a piece with an end there (within [`JOIN_MM`]) is kept
     /// even where it is nowhere farther than the tolerance from the silhouette (it may be
     /// beyond the cut), marked in [`PieceBuf::significant`]; the caller joins it to what
-    /// follows and decides.
+    /// follows and decides. An engine given a stripe of the page has a cut each side.
+    ///
+    /// # Panics
+    /// At a third cut.
     pub fn set_cut(&mut self, x: f64) {
-        self.cut = x;
+        let slot = self.cuts.iter().position(|c| c.is_nan());
+        self.cuts[slot.expect("at most two cuts an engine")] = x;
     }
 
     /// The visibility tolerance, page millimetres.
@@ -1072,7 +1076,7 @@ impl Horizon {
         let b = line[line.len() - 1].x;
         self.seek(a);
         let tol = self.tolerance;
-        let cut = self.cut;
+        let cuts = self.cuts;
         let mut ks = [0usize; MAX_ANCHORS];
         for (kn, an) in ks.iter_mut().zip(anchors) {
             let c = count_at_or_before(an.0, a, an.2.get());
@@ -1100,7 +1104,7 @@ impl Horizon {
             if hidden {
                 #[cfg(test)]
                 HIDDEN_WHOLE.with(|c| c.set((true, c.get().1 + 1)));
-                let mut pieces = Pieces::new(out, a, b, cut);
+                let mut pieces = Pieces::new(out, a, b, cuts);
                 for &iv in &deep {
                     pieces.deep(iv);
                 }
@@ -1112,8 +1116,8 @@ impl Horizon {
         }
         // The sweep's line steps, and those of them inside the one band.
         let (mut line_steps, mut inside_steps) = (0usize, 0usize);
-        let mut pieces = Pieces::new(out, a, b, cut);
-        let mut hidden_pieces = hidden_out.map(|h| Pieces::new(h, a, b, cut));
+        let mut pieces = Pieces::new(out, a, b, cuts);
+        let mut hidden_pieces = hidden_out.map(|h| Pieces::new(h, a, b, cuts));
         // Borrowed field by field, so the scratch buffers need not be moved out and back.
         let Horizon {
             left,
@@ -1565,8 +1569,8 @@ impl Horizon {
 
         let expanded: Vec<(f64, f64)> = cover.iter().map(|&(l, h)| (l - tol, h + tol)).collect();
         // A vertical run is wholly on one side of a cut: nothing of it goes on beyond.
-        let mut pieces = Pieces::new(out, c, c, f64::NAN);
-        let mut hidden_pieces = hidden_out.map(|h| Pieces::new(h, c, c, f64::NAN));
+        let mut pieces = Pieces::new(out, c, c, [f64::NAN; 2]);
+        let mut hidden_pieces = hidden_out.map(|h| Pieces::new(h, c, c, [f64::NAN; 2]));
         let lowest = cover.iter().map(|c| c.1).fold(f64::NEG_INFINITY, f64::max);
         let (mut hlo, mut hhi) = (points[0].y, points[0].y);
         for w in points.windows(2) {

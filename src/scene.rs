@@ -8,10 +8,10 @@
 //! per item): a wireframe has one item per strip piece, a million at 1000², and one heap
 //! block or two each would cost more than tracing them.
 //!
-//! A large scene ([`SPLIT_POINTS`]) is cut in two at a page X ([`cut_of`]) for the
-//! hidden-line stage: what hides a point lies at its page X, so each side has an engine of
-//! its own, given the items' parts on its side, and the pieces of each item are joined
-//! again across the cut ([`pieces_with_cut`] shows them for tests).
+//! A large scene ([`SPLIT_POINTS`]) is cut into stripes at page X ([`cuts_of`]) for the
+//! hidden-line stage: what hides a point lies at its page X, so each stripe has an engine
+//! of its own, given the items' parts in its stripe, and the pieces of each item are
+//! joined again across the cuts ([`pieces_with_cuts`] shows them for tests).
 //!
 //! # Order of a wireframe (`Lines::Both`)
 //! Following the lecture (slides 13–14), the *primary* family is the one closer to
@@ -1680,37 +1680,34 @@ pub fn remove_hidden(items: &Items, tolerance: f64) -> (Vec<Path>, Stats) {
 /// first sees it, right after it is made, and the engine prefers the older of two equal
 /// bounds.
 struct AnchorCache<'a> {
-    /// Per item: its slot in `slots`, or [`AnchorCache::NONE`] / [`AnchorCache::GONE`].
-    slot: Vec<u32>,
+    /// Item → its slot in `slots`, for the anchors alive.
+    slot: SlotMap,
     /// Per item: the last item that names it as an anchor ([`Items::last_use`]),
     /// shared by the engines of a cut page.
     last_use: &'a [u32],
     /// The anchors alive (`None`: the line joins no strip, see [`Anchor::new`]).
     slots: Vec<Option<Anchor<'a>>>,
     free: Vec<u32>,
+    /// The items whose anchors a sweep drops ([`AnchorCache::release_before`]).
+    spent: Vec<u32>,
 }
 
 impl<'a> AnchorCache<'a> {
-    /// Not made yet.
-    const NONE: u32 = u32::MAX;
-    /// Made and dropped after its last use.
-    const GONE: u32 = u32::MAX - 1;
-
-    fn new(items: &Items, last_use: &'a [u32]) -> AnchorCache<'a> {
+    fn new(last_use: &'a [u32]) -> AnchorCache<'a> {
         AnchorCache {
-            slot: vec![Self::NONE; items.len()],
+            slot: SlotMap::default(),
             last_use,
             slots: Vec::new(),
             free: Vec::new(),
+            spent: Vec::new(),
         }
     }
 
     /// Makes the anchors of `item` that are not made yet.
     fn make(&mut self, items: &'a Items, item: &Item) {
         for &a in item.anchors {
-            let a = a as usize;
-            if self.slot[a] == Self::NONE {
-                let anchor = Anchor::new(items.get(a).points);
+            if self.slot.get(a).is_none() {
+                let anchor = Anchor::new(items.get(a as usize).points);
                 let s = match self.free.pop() {
                     Some(s) => {
                         self.slots[s as usize] = anchor;
@@ -1721,7 +1718,7 @@ impl<'a> AnchorCache<'a> {
                         (self.slots.len() - 1) as u32
                     }
                 };
-                self.slot[a] = s;
+                self.slot.insert(a, s);
             }
         }
     }
@@ -1729,24 +1726,155 @@ impl<'a> AnchorCache<'a> {
     /// The anchors of `item` that join a strip, in its order.
     fn of<'s>(&'s self, item: &Item<'s>) -> impl Iterator<Item = &'s Anchor<'a>> + 's {
         item.anchors.iter().filter_map(move |&a| {
-            let s = self.slot[a as usize];
-            debug_assert!(s != Self::NONE && s != Self::GONE, "anchor {a} not made");
-            self.slots[s as usize].as_ref()
+            let s = self.slot.get(a);
+            debug_assert!(s.is_some(), "anchor {a} not made");
+            s.and_then(|s| self.slots[s as usize].as_ref())
         })
     }
 
     /// Drops the anchors that item `i` was the last to name.
     fn release(&mut self, i: usize, item: &Item) {
         for &a in item.anchors {
-            let a = a as usize;
-            let s = self.slot[a];
-            if self.last_use[a] as usize == i && s != Self::GONE {
-                // Never made if no item that names it reached this engine.
-                if s != Self::NONE {
-                    self.slots[s as usize] = None;
-                    self.free.push(s);
-                }
-                self.slot[a] = Self::GONE;
+            if self.last_use[a as usize] as usize == i {
+                self.drop_anchor(a);
+            }
+        }
+    }
+
+    /// Drops every anchor whose last item comes before item `end`: an engine given a
+    /// stripe of the page sees only the items with a part in it, and may never see the
+    /// last item that names an anchor it made.
+    fn release_before(&mut self, end: usize) {
+        let mut spent = std::mem::take(&mut self.spent);
+        spent.clear();
+        spent.extend(
+            self.slot
+                .keys()
+                .filter(|&a| (self.last_use[a as usize] as usize) < end),
+        );
+        for &a in &spent {
+            self.drop_anchor(a);
+        }
+        self.spent = spent;
+    }
+
+    fn drop_anchor(&mut self, a: u32) {
+        // Never made if no item that names it reached this engine.
+        if let Some(s) = self.slot.remove(a) {
+            self.slots[s as usize] = None;
+            self.free.push(s);
+        }
+    }
+}
+
+/// A map from item index to slot for the anchors alive in one engine: a few at a time, so
+/// a table sized to them (open addressing, linear probing) rather than an array over all
+/// the items, which an engine for each stripe of a cut page would each fill.
+#[derive(Debug, Default)]
+struct SlotMap {
+    /// Keys, [`SlotMap::EMPTY`] where none; a power of two of them, or none.
+    keys: Vec<u32>,
+    values: Vec<u32>,
+    len: usize,
+    /// log2 of the table's size.
+    bits: u32,
+}
+
+impl SlotMap {
+    const EMPTY: u32 = u32::MAX;
+
+    /// Where key `k` is looked for first.
+    #[inline]
+    fn home(&self, k: u32) -> usize {
+        // Fibonacci hashing: consecutive items spread over the table.
+        ((u64::from(k).wrapping_mul(0x9E37_79B9_7F4A_7C15)) >> (64 - self.bits)) as usize
+    }
+
+    /// The place of key `k` in the table, if it is there.
+    #[inline]
+    fn find(&self, k: u32) -> Option<usize> {
+        if self.len == 0 {
+            return None;
+        }
+        let mask = self.keys.len() - 1;
+        let mut i = self.home(k);
+        loop {
+            match self.keys[i] {
+                x if x == k => return Some(i),
+                Self::EMPTY => return None,
+                _ => i = (i + 1) & mask,
+            }
+        }
+    }
+
+    #[inline]
+    fn get(&self, k: u32) -> Option<u32> {
+        self.find(k).map(|i| self.values[i])
+    }
+
+    /// Sets key `k` (not [`SlotMap::EMPTY`]) to `v`.
+    fn insert(&mut self, k: u32, v: u32) {
+        debug_assert_ne!(k, Self::EMPTY);
+        if (self.len + 1) * 2 > self.keys.len() {
+            self.grow();
+        }
+        let mask = self.keys.len() - 1;
+        let mut i = self.home(k);
+        while self.keys[i] != Self::EMPTY && self.keys[i] != k {
+            i = (i + 1) & mask;
+        }
+        if self.keys[i] == Self::EMPTY {
+            self.len += 1;
+        }
+        self.keys[i] = k;
+        self.values[i] = v;
+    }
+
+    /// Removes key `k`, returning its value if it was there.
+    fn remove(&mut self, k: u32) -> Option<u32> {
+        let mut i = self.find(k)?;
+        let v = self.values[i];
+        let mask = self.keys.len() - 1;
+        // Backward shift: each key after the hole that may sit in it moves into it, so
+        // that no search stops at the hole short of its key.
+        let mut j = i;
+        loop {
+            j = (j + 1) & mask;
+            let key = self.keys[j];
+            if key == Self::EMPTY {
+                break;
+            }
+            let h = self.home(key);
+            if (j.wrapping_sub(h) & mask) >= (j.wrapping_sub(i) & mask) {
+                self.keys[i] = key;
+                self.values[i] = self.values[j];
+                i = j;
+            }
+        }
+        self.keys[i] = Self::EMPTY;
+        self.len -= 1;
+        Some(v)
+    }
+
+    /// The keys, in no particular order.
+    fn keys(&self) -> impl Iterator<Item = u32> + '_ {
+        self.keys.iter().copied().filter(|&k| k != Self::EMPTY)
+    }
+
+    fn grow(&mut self) {
+        let bits = (self.bits + 1).max(4);
+        let old = std::mem::replace(
+            self,
+            SlotMap {
+                keys: vec![Self::EMPTY; 1 << bits],
+                values: vec![0; 1 << bits],
+                len: 0,
+                bits,
+            },
+        );
+        for (k, v) in old.keys.into_iter().zip(old.values) {
+            if k != Self::EMPTY {
+                self.insert(k, v);
             }
         }
     }
@@ -1777,7 +1905,7 @@ fn seen(items: &Items, tolerance: f64, shallow: f64, want_hidden: bool) -> Seen 
     stats.peak_breakpoints = pieces_of(
         items,
         settings,
-        cut_of(items),
+        &cuts_of(items),
         |_, item, line_reach, pieces| {
             out.begin(item, line_reach[0]);
             for (kind, piece, reach) in pieces.iter() {
@@ -1792,20 +1920,20 @@ fn seen(items: &Items, tolerance: f64, shallow: f64, want_hidden: bool) -> Seen 
 }
 
 /// The visible pieces of every item (drawn or not), in item order, each with its kind,
-/// as [`remove_hidden`] finds them with the page cut at `cut` (`None`: not cut) and the
-/// default shallow depth: for tests that hold the two engines of a cut page to a model.
+/// as [`remove_hidden`] finds them with the page cut at `cuts` (increasing; none: not cut)
+/// and the default shallow depth: for tests that hold the engines of a cut page to a model.
 #[doc(hidden)]
-pub fn pieces_with_cut(
+pub fn pieces_with_cuts(
     items: &Items,
     tolerance: f64,
-    cut: Option<f64>,
+    cuts: &[f64],
 ) -> Vec<Vec<(Vec<DVec2>, Kind)>> {
     let shallow = crate::horizon::SHALLOW_TOLERANCES * tolerance;
     let mut all = vec![Vec::new(); items.len()];
     pieces_of(
         items,
         (tolerance, shallow, false, true),
-        cut,
+        cuts,
         |i, _, _, pieces| {
             all[i] = pieces.iter().map(|(k, p, _)| (p.to_vec(), k)).collect();
         },
@@ -1834,28 +1962,31 @@ impl<'a> ItemPieces<'a> {
 /// Runs the horizon engine over `items`, calling `f(i, item, line_reach, pieces)` for every
 /// drawn item (every item if `settings.3`) in item order, with its pieces and its
 /// [`PieceBuf::line_reach`]; `settings`: tolerance, shallow depth, whether hidden pieces
-/// are wanted. With a `cut`, each side of it has an engine on a thread of its own, and the
-/// pieces of an item's parts are joined again ([`stitch`]). Returns the most band records
-/// the engines held at once (their sum).
+/// are wanted. With `cuts`, each stripe between them has an engine of its own, run on the
+/// thread pool, and the pieces of an item's parts are joined again ([`stitch`]). Returns
+/// the most band records the engines held at once (their sum).
 fn pieces_of(
     items: &Items,
     (tolerance, shallow, want_hidden, all): (f64, f64, bool, bool),
-    cut: Option<f64>,
+    cuts: &[f64],
     mut f: impl FnMut(usize, &Item, [f64; 2], ItemPieces),
 ) -> usize {
     assert!(
-        items.len() < AnchorCache::GONE as usize,
+        items.len() < SlotMap::EMPTY as usize,
         "at most {} items",
-        AnchorCache::GONE
+        SlotMap::EMPTY
     );
     let last_use = &items.last_use;
-    let side = |right: Option<bool>| {
+    let side = |stripe: usize| {
         let mut h = Horizon::new(tolerance);
         h.set_shallow(shallow);
-        if let Some(c) = cut {
-            h.set_cut(c);
+        if stripe > 0 {
+            h.set_cut(cuts[stripe - 1]);
         }
-        Side::new(items, last_use, h, cut.zip(right), (want_hidden, all))
+        if stripe < cuts.len() {
+            h.set_cut(cuts[stripe]);
+        }
+        Side::new(last_use, h, stripe, (want_hidden, all))
     };
     let (mut vis, mut hid) = (PieceBuf::default(), PieceBuf::default());
     let mut emit = |sides: &[&Batch]| {
@@ -1863,11 +1994,17 @@ fn pieces_of(
         let mut at = vec![0usize; sides.len()];
         let mut parts: Vec<(&Batch, &Part)> = Vec::new();
         loop {
-            let next = (0..sides.len())
-                .filter(|&s| at[s] < sides[s].parts.len())
-                .min_by_key(|&s| sides[s].parts[at[s]].item);
-            let Some(first) = next else { break };
-            let i = sides[first].parts[at[first]].item;
+            // The next item with a part anywhere (a plain loop: it runs once an item, over
+            // every stripe of a cut page).
+            let mut i = u32::MAX;
+            for (s, side) in sides.iter().enumerate() {
+                if let Some(p) = side.parts.get(at[s]) {
+                    i = i.min(p.item);
+                }
+            }
+            if i == u32::MAX {
+                break;
+            }
             let item = items.get(i as usize);
             // The parts of item `i` from every side, in order along it.
             parts.clear();
@@ -1898,135 +2035,209 @@ fn pieces_of(
     let chunks = (0..items.len())
         .step_by(SPLIT_CHUNK)
         .map(|start| start..(start + SPLIT_CHUNK).min(items.len()));
-    if cut.is_none() {
-        let mut one = side(None);
+    if cuts.is_empty() {
+        let mut one = side(0);
         let mut batch = Batch::default();
         for range in chunks {
-            one.run(items, range, &mut batch);
+            one.run(items, range, None, &mut batch);
             emit(&[&batch]);
         }
         return one.engine.peak_breakpoints();
     }
-    // Each side's engine on a thread of its own, the pieces taken here in item order as
-    // the batches come: a few batches in flight, then a side waits, so the pieces held
-    // stay bounded. Spent batches go back to their side to be filled again. With one
-    // thread asked for (`RAYON_NUM_THREADS=1`: a batch of plots run side by side, say),
-    // or where the system refuses a thread, a side runs here instead, taking turns: the
-    // same cut, so the same drawing.
-    let threads = rayon::current_num_threads() >= 2;
-    std::thread::scope(|scope| {
-        let run = |right: bool| -> Runner {
-            let here = || Runner::Here(Box::new(side(Some(right))), Box::default());
-            if !threads || refuse_thread(right) {
-                return here();
+    let chunks: Vec<std::ops::Range<usize>> = chunks.collect();
+    let stripes = cuts.len() + 1;
+    let parts = |c: usize| parts_of(items, chunks[c].clone(), cuts);
+    let workers = rayon::current_num_threads().min(stripes);
+    let sequential = |emit: &mut dyn FnMut(&[&Batch])| {
+        let mut sides: Vec<Side> = (0..stripes).map(side).collect();
+        let mut batches: Vec<Batch> = (0..stripes).map(|_| Batch::default()).collect();
+        for (c, range) in chunks.iter().enumerate() {
+            let p = parts(c);
+            for (side, batch) in sides.iter_mut().zip(&mut batches) {
+                side.run(items, range.clone(), Some(&p), batch);
             }
-            let (to_main, from_side) = std::sync::mpsc::sync_channel::<Batch>(2);
-            let (to_side, spare) = std::sync::mpsc::channel::<Batch>();
-            let chunks = chunks.clone();
-            let side = &side;
-            let spawned = std::thread::Builder::new()
-                .name(format!("horizon-{}", if right { "right" } else { "left" }))
-                .spawn_scoped(scope, move || {
-                    let mut engine = side(Some(right));
-                    for range in chunks {
-                        let mut batch = spare.try_recv().unwrap_or_default();
-                        engine.run(items, range, &mut batch);
-                        if to_main.send(batch).is_err() {
-                            break;
-                        }
-                    }
-                    engine.engine.peak_breakpoints()
-                });
-            match spawned {
-                Ok(worker) => Runner::Thread(from_side, to_side, worker),
-                Err(_) => here(),
-            }
-        };
-        let mut runners = [run(false), run(true)];
-        'chunks: for range in chunks.clone() {
-            let mut batches = [Batch::default(), Batch::default()];
-            for (runner, batch) in runners.iter_mut().zip(&mut batches) {
-                *batch = match runner {
-                    // A side whose thread ended early has panicked: said at the join.
-                    Runner::Thread(from, ..) => match from.recv() {
-                        Ok(b) => b,
-                        Err(_) => break 'chunks,
-                    },
-                    Runner::Here(engine, spare) => {
-                        let mut b = std::mem::take(&mut **spare);
-                        engine.run(items, range.clone(), &mut b);
-                        b
-                    }
-                };
-            }
-            emit(&[&batches[0], &batches[1]]);
-            for (runner, batch) in runners.iter_mut().zip(batches) {
-                match runner {
-                    Runner::Thread(_, back, _) => {
-                        let _ = back.send(batch);
-                    }
-                    Runner::Here(_, spare) => **spare = batch,
-                }
-            }
+            emit(&batches.iter().collect::<Vec<&Batch>>());
         }
-        runners
-            .into_iter()
-            .map(|r| match r {
-                Runner::Thread(from, back, worker) => {
-                    drop((from, back));
-                    worker.join().expect("a side's engine panicked")
+        sides.iter().map(|s| s.engine.peak_breakpoints()).sum()
+    };
+    if workers < 2 {
+        return sequential(&mut emit);
+    }
+    // Each stripe's engine takes the batches of items in order, and runs up to `LEAD`
+    // batches ahead of the one collected here. Whichever worker is free runs the stripe
+    // furthest behind that may run: the work of a batch lies on the page where its lines
+    // do, and it moves as they do, so it is shared out as it comes. The cuts and the
+    // engines do not depend on the workers, so neither does the drawing. With one thread
+    // asked for (`RAYON_NUM_THREADS=1`: a batch of plots run side by side, say), or where
+    // the system refuses every thread, the engines run here in turn.
+    let state = std::sync::Mutex::new(Sched {
+        emitted: 0,
+        next: vec![0; stripes],
+        sides: (0..stripes).map(|s| Some(Box::new(side(s)))).collect(),
+        done: (0..LEAD)
+            .map(|_| (0..stripes).map(|_| None).collect())
+            .collect(),
+        left: vec![stripes; LEAD],
+        parts: (0..LEAD).map(|_| Default::default()).collect(),
+        spare: Vec::new(),
+        failed: false,
+    });
+    let wake = std::sync::Condvar::new();
+    let lock = || state.lock().unwrap_or_else(|e| e.into_inner());
+    let work = || {
+        let _failed = Failed(&state, &wake);
+        let mut st = lock();
+        loop {
+            if st.failed {
+                return;
+            }
+            let ready = (0..stripes)
+                .filter(|&s| st.sides[s].is_some())
+                .filter(|&s| st.next[s] < chunks.len() && st.next[s] < st.emitted + LEAD)
+                .min_by_key(|&s| (st.next[s], s));
+            let Some(s) = ready else {
+                if st.next.iter().all(|&n| n >= chunks.len()) {
+                    return;
                 }
-                Runner::Here(engine, _) => engine.engine.peak_breakpoints(),
+                st = wake.wait(st).unwrap_or_else(|e| e.into_inner());
+                continue;
+            };
+            let c = st.next[s];
+            let mut side = st.sides[s].take().expect("a side not running");
+            let mut batch = st.spare.pop().unwrap_or_default();
+            let cell = std::sync::Arc::clone(&st.parts[c % LEAD]);
+            drop(st);
+            // The first engine to run a batch cuts its items for all.
+            let p = cell.get_or_init(|| parts(c));
+            side.run(items, chunks[c].clone(), Some(p), &mut batch);
+            st = lock();
+            st.done[c % LEAD][s] = Some(batch);
+            st.left[c % LEAD] -= 1;
+            st.next[s] += 1;
+            st.sides[s] = Some(side);
+            wake.notify_all();
+        }
+    };
+    std::thread::scope(|scope| {
+        let spawned: Vec<_> = (0..workers)
+            .filter(|&w| !refuse_thread(w))
+            .filter_map(|w| {
+                std::thread::Builder::new()
+                    .name(format!("horizon-{w}"))
+                    .spawn_scoped(scope, work)
+                    .ok()
             })
+            .collect();
+        if spawned.is_empty() {
+            return sequential(&mut emit);
+        }
+        for c in 0..chunks.len() {
+            let mut st = lock();
+            while st.left[c % LEAD] > 0 && !st.failed {
+                st = wake.wait(st).unwrap_or_else(|e| e.into_inner());
+            }
+            if st.failed {
+                break;
+            }
+            let batches: Vec<Batch> = st.done[c % LEAD]
+                .iter_mut()
+                .map(|b| b.take().expect("every stripe's batch"))
+                .collect();
+            drop(st);
+            emit(&batches.iter().collect::<Vec<&Batch>>());
+            let mut st = lock();
+            st.spare.extend(batches);
+            st.left[c % LEAD] = stripes;
+            st.parts[c % LEAD] = Default::default();
+            st.emitted = c + 1;
+            wake.notify_all();
+        }
+        for worker in spawned {
+            worker.join().expect("an engine of a stripe panicked");
+        }
+        let st = lock();
+        st.sides
+            .iter()
+            .map(|s| s.as_ref().map_or(0, |s| s.engine.peak_breakpoints()))
             .sum()
     })
 }
 
-/// How one side of a cut page runs ([`pieces_of`]): on a thread of its own, sending its
-/// batches and given them back, or here, with its spare batch.
-enum Runner<'scope, 'a> {
-    Thread(
-        std::sync::mpsc::Receiver<Batch>,
-        std::sync::mpsc::Sender<Batch>,
-        std::thread::ScopedJoinHandle<'scope, usize>,
-    ),
-    Here(Box<Side<'a>>, Box<Batch>),
+/// Batches of items the engines of a cut page may run ahead of the one being collected.
+const LEAD: usize = 4;
+
+/// What the workers of a cut page share ([`pieces_of`]).
+struct Sched<'a> {
+    /// Batches collected so far.
+    emitted: usize,
+    /// Per stripe: the next batch its engine runs.
+    next: Vec<usize>,
+    /// The engines, out while they run.
+    sides: Vec<Option<Box<Side<'a>>>>,
+    /// Per batch in flight (batch mod [`LEAD`]): what each stripe found, the stripes still
+    /// to run it, and its items' parts, cut by the first engine that runs it.
+    done: Vec<Vec<Option<Batch>>>,
+    left: Vec<usize>,
+    parts: Vec<std::sync::Arc<std::sync::OnceLock<Parts>>>,
+    /// Batches to fill again.
+    spare: Vec<Batch>,
+    /// Set when a worker panicked: everyone stops, and the join says it.
+    failed: bool,
 }
 
-/// Tests set these bits to have the left (1) or the right (2) engine of a cut page run
-/// as if the system had refused it a thread.
+/// Sets [`Sched::failed`] when a worker unwinds, so that no one waits for it.
+struct Failed<'s, 'a>(&'s std::sync::Mutex<Sched<'a>>, &'s std::sync::Condvar);
+
+impl Drop for Failed<'_, '_> {
+    fn drop(&mut self) {
+        if std::thread::panicking() {
+            self.0.lock().unwrap_or_else(|e| e.into_inner()).failed = true;
+            self.1.notify_all();
+        }
+    }
+}
+
+/// Tests set bit w to have worker w of a cut page refused a thread, as a system may.
 #[cfg(test)]
 static REFUSE_THREADS: std::sync::atomic::AtomicU8 = std::sync::atomic::AtomicU8::new(0);
 
-/// Whether to run the `right` (or left) side as if the system refused it a thread
-/// ([`REFUSE_THREADS`], tests only).
-fn refuse_thread(right: bool) -> bool {
+/// Whether worker `w` is refused a thread ([`REFUSE_THREADS`], tests only).
+fn refuse_thread(w: usize) -> bool {
     #[cfg(test)]
-    return REFUSE_THREADS.load(std::sync::atomic::Ordering::Relaxed) & (1 << u8::from(right)) != 0;
+    return REFUSE_THREADS.load(std::sync::atomic::Ordering::Relaxed) & (1 << w.min(7)) != 0;
     #[cfg(not(test))]
     {
-        let _ = right;
+        let _ = w;
         false
     }
 }
 
-/// Items whose pieces are found per batch, on both sides of the cut at once, before they
-/// are collected: a bound on the pieces held waiting.
+/// Items whose pieces are found per batch, in every stripe of a cut page at once, before
+/// they are collected: a bound on the pieces held waiting.
 const SPLIT_CHUNK: usize = 1 << 12;
 
-/// Item points from which the hidden-line stage cuts the page in two ([`cut_of`]): below
-/// that, the second engine would cost more in setting up than it saves.
+/// Item points from which the hidden-line stage cuts the page into stripes ([`cuts_of`]):
+/// below that, more engines would cost more in setting up than they save.
 pub const SPLIT_POINTS: usize = 1 << 18;
 
-/// Where to cut the page in two for the hidden-line stage, if anywhere: at the page X
-/// that halves the item points (every 64th, the median), for scenes of at least
-/// [`SPLIT_POINTS`] points. The horizon algorithm is local in page X — what hides a point
-/// lies at its X — so each half can have its own engine, each given the items' parts on
-/// its side and the whole anchors, and the pieces are joined again across the cut. The
-/// cut depends on the points alone, so the drawing does not depend on the threads.
-pub fn cut_of(items: &Items) -> Option<f64> {
+/// Stripes the hidden-line stage cuts a large page into ([`cuts_of`]), each with an engine
+/// of its own. The engines take the items in one order, front to back, and where a line
+/// lies on the page moves with it (at 1000², the right half of the page has most of the
+/// work of the first half of the items, the left half most of the rest): with two wide
+/// stripes one engine waited for the other, with several narrow ones there is work for
+/// every thread all the time.
+pub const STRIPES: usize = 4;
+
+/// Where to cut the page for the hidden-line stage, if anywhere: at the page X of
+/// [`STRIPES`] − 1 quantiles of the item points (every 64th, so that each stripe has about
+/// as many), for scenes of at least [`SPLIT_POINTS`] points; increasing, no two the same.
+/// The horizon algorithm is local in page X — what hides a point lies at its X — so each
+/// stripe can have its own engine, each given the items' parts in its stripe and the
+/// whole anchors, and the pieces are joined again across the cuts. The cuts depend on
+/// the points alone, so the drawing does not depend on the threads.
+pub fn cuts_of(items: &Items) -> Vec<f64> {
     if items.points.len() < SPLIT_POINTS {
-        return None;
+        return Vec::new();
     }
     let mut xs: Vec<f64> = items
         .points
@@ -2036,24 +2247,86 @@ pub fn cut_of(items: &Items) -> Option<f64> {
         .map(|p| p.x)
         .collect();
     if xs.len() < 2 {
-        return None;
+        return Vec::new();
     }
-    let mid = xs.len() / 2;
-    let (_, &mut c, _) = xs.select_nth_unstable_by(mid, f64::total_cmp);
-    Some(c)
+    // Each quantile selected among the values above the one before.
+    let mut cuts = Vec::with_capacity(STRIPES - 1);
+    let mut below = 0;
+    for k in 1..STRIPES {
+        let at = k * xs.len() / STRIPES;
+        let (_, &mut c, _) = xs[below..].select_nth_unstable_by(at - below, f64::total_cmp);
+        cuts.push(c);
+        below = at;
+    }
+    cuts.dedup();
+    cuts
 }
 
 /// One engine of the hidden-line stage and what it found for the items of a batch.
 struct Side<'a> {
     engine: Horizon,
     anchors: AnchorCache<'a>,
-    /// The cut and whether this is the side at and right of it; `None`: the whole page.
-    cut: Option<(f64, bool)>,
+    /// The stripe of a cut page this engine is given: 0 left of the first cut, k at and
+    /// right of cut k − 1 (0 too on a page not cut).
+    stripe: usize,
     want_hidden: bool,
     /// Whether the pieces of items not drawn are kept too.
     all: bool,
-    /// A buffer reused per item, for its parts on this side of the cut.
-    clipped: Vec<DVec2>,
+}
+
+/// The parts of the items of one batch of a cut page in each stripe ([`parts_of`]).
+#[derive(Debug, Default)]
+struct Parts {
+    /// Per stripe, its parts, in item order and along each item.
+    of: Vec<Vec<PartOf>>,
+    /// The points of the parts that are not their whole item.
+    points: Vec<DVec2>,
+}
+
+/// One part of an item in [`Parts`]: its item, its place along the item among the parts
+/// of all stripes, whether each end is a point a cut added, and its points in
+/// [`Parts::points`] (`start` [`PartOf::WHOLE`]: the item's own).
+#[derive(Debug, Clone, Copy)]
+struct PartOf {
+    item: u32,
+    ord: u32,
+    added: [bool; 2],
+    start: u32,
+    end: u32,
+}
+
+impl PartOf {
+    const WHOLE: u32 = u32::MAX;
+}
+
+/// Cuts each item of `range` at `cuts` ([`clip`]), once for every stripe.
+fn parts_of(items: &Items, range: std::ops::Range<usize>, cuts: &[f64]) -> Parts {
+    let mut parts = Parts {
+        of: vec![Vec::new(); cuts.len() + 1],
+        points: Vec::new(),
+    };
+    let mut buf = Vec::new();
+    let index = |n: usize| u32::try_from(n).expect("a batch's cut points below u32::MAX");
+    for i in range {
+        let points = items.get(i).points;
+        clip(points, cuts, &mut buf, |ord, stripe, pts, added| {
+            let (start, end) = if std::ptr::eq(pts, points) {
+                (PartOf::WHOLE, 0)
+            } else {
+                let start = parts.points.len();
+                parts.points.extend_from_slice(pts);
+                (index(start), index(parts.points.len()))
+            };
+            parts.of[stripe].push(PartOf {
+                item: i as u32,
+                ord: ord as u32,
+                added,
+                start,
+                end,
+            });
+        });
+    }
+    parts
 }
 
 /// What one side found for the drawn items of a batch: the pieces of their parts, one
@@ -2082,52 +2355,59 @@ struct Part {
 
 impl<'a> Side<'a> {
     fn new(
-        items: &Items,
         last_use: &'a [u32],
         engine: Horizon,
-        cut: Option<(f64, bool)>,
+        stripe: usize,
         (want_hidden, all): (bool, bool),
     ) -> Self {
         Side {
             engine,
-            anchors: AnchorCache::new(items, last_use),
-            cut,
+            anchors: AnchorCache::new(last_use),
+            stripe,
             want_hidden,
             all,
-            clipped: Vec::new(),
         }
     }
 
-    /// Processes the items `range` (after all before it), keeping the pieces of the drawn.
-    fn run(&mut self, items: &'a Items, range: std::ops::Range<usize>, out: &mut Batch) {
+    /// Processes the items `range` (after all before it), keeping the pieces of the drawn;
+    /// on a cut page, the parts of those items in this engine's stripe, `parts`.
+    fn run(
+        &mut self,
+        items: &'a Items,
+        range: std::ops::Range<usize>,
+        parts: Option<&Parts>,
+        out: &mut Batch,
+    ) {
         out.vis.clear();
         out.hid.clear();
         out.parts.clear();
-        let mut clipped = std::mem::take(&mut self.clipped);
-        for i in range {
+        let Some(parts) = parts else {
+            for i in range {
+                let item = items.get(i);
+                self.anchors.make(items, &item);
+                self.part(&item, i, 0, item.points, [false; 2], out);
+                self.anchors.release(i, &item);
+            }
+            return;
+        };
+        let list = &parts.of[self.stripe];
+        let mut k = 0;
+        while k < list.len() {
+            let i = list[k].item as usize;
             let item = items.get(i);
-            match self.cut {
-                None => {
-                    self.anchors.make(items, &item);
-                    self.part(&item, i, 0, item.points, [false; 2], out);
-                }
-                Some((c, right)) => {
-                    // The anchors are made only for an item with a part on this side.
-                    let mut made = false;
-                    clip(item.points, c, &mut clipped, |ord, on_right, pts, added| {
-                        if on_right == right {
-                            if !made {
-                                self.anchors.make(items, &item);
-                                made = true;
-                            }
-                            self.part(&item, i, ord, pts, added, out);
-                        }
-                    });
-                }
+            // The anchors are made only for an item with a part in this stripe.
+            self.anchors.make(items, &item);
+            while let Some(p) = list.get(k).filter(|p| p.item as usize == i) {
+                let pts = match p.start {
+                    PartOf::WHOLE => item.points,
+                    start => &parts.points[start as usize..p.end as usize],
+                };
+                self.part(&item, i, p.ord as usize, pts, p.added, out);
+                k += 1;
             }
             self.anchors.release(i, &item);
         }
-        self.clipped = clipped;
+        self.anchors.release_before(range.end);
     }
 
     /// Processes part `ord` of item `i`, its points `pts`.
@@ -2167,30 +2447,38 @@ impl<'a> Side<'a> {
     }
 }
 
-/// Cuts `points` (NaN points are breaks) at page X `c` into parts wholly on one side:
-/// calls `f(ord, right, part, added)` for each part of two or more points, in order along
-/// the line, `right` for the side at and right of `c`, `added[k]` if end `k` of the part is
-/// the point put on a segment that crosses `c` (the same bits in both parts it ends). A
-/// point at exactly `c` belongs to the right side and ends the left part it closes. A line
-/// with no part of two points is one part as it is, on the side of its first finite
-/// point: the engine is shown it as without a cut.
+/// Cuts `points` (NaN points are breaks) at the page X of `cuts` (increasing) into parts
+/// each wholly in one stripe between them: calls `f(ord, stripe, part, added)` for each
+/// part of two or more points, in order along the line, `stripe` the number of cuts at or
+/// left of it, `added[k]` if end `k` of the part is a point put on a segment that crosses
+/// a cut (the same bits in both parts it ends). A point at exactly a cut belongs to the
+/// stripe right of it and ends the part it closes on the left. A segment across several
+/// cuts leaves a part of its own in each stripe it passes. A line with no part of two
+/// points is one part as it is, in the stripe of its first finite point: the engine is
+/// shown it as without a cut.
 fn clip(
     points: &[DVec2],
-    c: f64,
+    cuts: &[f64],
     buf: &mut Vec<DVec2>,
-    mut f: impl FnMut(usize, bool, &[DVec2], [bool; 2]),
+    mut f: impl FnMut(usize, usize, &[DVec2], [bool; 2]),
 ) {
-    // Most lines lie wholly on one side, finite: one part, the line itself, uncopied.
+    let stripe = |x: f64| cuts.partition_point(|&c| c <= x);
+    // Most lines lie wholly in one stripe, finite: one part, the line itself, uncopied.
     if let Some(&first) = points.first().filter(|_| points.len() >= 2) {
-        let right = first.x >= c;
-        if points.iter().all(|p| p.is_finite() && (p.x >= c) == right) {
-            f(0, right, points, [false; 2]);
+        let s = stripe(first.x);
+        let lo = s.checked_sub(1).map_or(f64::NEG_INFINITY, |k| cuts[k]);
+        let hi = cuts.get(s).copied().unwrap_or(f64::INFINITY);
+        if points
+            .iter()
+            .all(|p| p.is_finite() && p.x >= lo && p.x < hi)
+        {
+            f(0, s, points, [false; 2]);
             return;
         }
     }
     buf.clear();
     let mut ord = 0;
-    let mut side = None::<bool>;
+    let mut side = None::<usize>;
     let mut first_added = false;
     let mut prev: Option<DVec2> = None;
     for &q in points {
@@ -2201,34 +2489,43 @@ fn clip(
             prev = None;
             continue;
         }
-        let right = q.x >= c;
+        let here = stripe(q.x);
         match (prev, side) {
-            (Some(p), Some(s)) if s != right => {
-                // The segment from p to q crosses the cut: both parts end at its point
-                // there, p or q itself if one lies on the cut.
-                let at = if p.x == c {
-                    p
-                } else if q.x == c {
-                    q
-                } else {
-                    DVec2::new(c, p.y + (q.y - p.y) * ((c - p.x) / (q.x - p.x)))
-                };
-                let added = at != p && at != q;
-                if at != p {
-                    buf.push(at);
+            (Some(p), Some(mut s)) if s != here => {
+                // The segment from p to q crosses the cuts between the two stripes, in
+                // order along it: the parts either side of each end at its point there,
+                // p or q itself if one lies on the cut.
+                while s != here {
+                    let (c, next) = if here > s {
+                        (cuts[s], s + 1)
+                    } else {
+                        (cuts[s - 1], s - 1)
+                    };
+                    let at = if p.x == c {
+                        p
+                    } else if q.x == c {
+                        q
+                    } else {
+                        DVec2::new(c, p.y + (q.y - p.y) * ((c - p.x) / (q.x - p.x)))
+                    };
+                    let added = at != p && at != q;
+                    if buf.last() != Some(&at) {
+                        buf.push(at);
+                    }
+                    if buf.len() >= 2 {
+                        f(ord, s, buf, [first_added, added]);
+                        ord += 1;
+                    }
+                    buf.clear();
+                    if at != q {
+                        buf.push(at);
+                    }
+                    first_added = added;
+                    s = next;
                 }
-                if buf.len() >= 2 {
-                    f(ord, s, buf, [first_added, added]);
-                    ord += 1;
-                }
-                buf.clear();
-                if at != q {
-                    buf.push(at);
-                }
-                first_added = added;
             }
-            (None, Some(s)) if s != right => {
-                // Across a break: the part on the other side just starts.
+            (None, Some(s)) if s != here => {
+                // Across a break: the part in the other stripe just starts.
                 while buf.last().is_some_and(|p| !p.is_finite()) {
                     buf.pop();
                 }
@@ -2241,7 +2538,7 @@ fn clip(
             }
             _ => {}
         }
-        side = Some(right);
+        side = Some(here);
         buf.push(q);
         prev = Some(q);
     }
@@ -2256,7 +2553,12 @@ fn clip(
     }
     if ord == 0 {
         let first = points.iter().find(|p| p.is_finite());
-        f(0, first.is_none_or(|p| p.x >= c), points, [false; 2]);
+        f(
+            0,
+            first.map_or(cuts.len(), |p| stripe(p.x)),
+            points,
+            [false; 2],
+        );
     }
 }
 
@@ -2765,23 +3067,37 @@ mod tests {
         }
     }
 
-    /// A cut page whose engines get no thread of their own, or only one of them, draws
-    /// what it draws with both.
+    /// A cut page draws the same on a pool of one thread (the engines in turn on the
+    /// calling thread), two or three, and with threads refused to some of its workers.
     #[test]
-    fn a_cut_page_without_threads_draws_the_same() {
+    fn a_cut_page_draws_the_same_whatever_the_threads() {
         let mut s = scene("sin(2*x)*cos(z)");
         s.grid = (400, 360);
         s.view = View::new(40.0, 35.0).unwrap();
         let p = prepare(&s).unwrap();
-        assert!(cut_of(&p.items).is_some(), "the scene must be cut");
-        let with = remove_hidden(&p.items, s.tolerance);
-        assert!(!with.0.is_empty());
+        assert_eq!(
+            cuts_of(&p.items).len(),
+            STRIPES - 1,
+            "the scene must be cut"
+        );
+        let on = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .expect("a thread pool");
+            pool.install(|| remove_hidden(&p.items, s.tolerance))
+        };
+        let one = on(1);
+        assert!(!one.0.is_empty());
+        for threads in [2, 3] {
+            assert!(one == on(threads), "{threads} threads: the drawing differs");
+        }
         for refused in [1, 2, 3] {
             REFUSE_THREADS.store(refused, std::sync::atomic::Ordering::Relaxed);
-            let without = remove_hidden(&p.items, s.tolerance);
+            let without = on(2);
             REFUSE_THREADS.store(0, std::sync::atomic::Ordering::Relaxed);
             assert!(
-                with == without,
+                one == without,
                 "threads refused ({refused}): the drawing differs"
             );
         }
@@ -2801,14 +3117,18 @@ mod tests {
 
     proptest! {
         #![proptest_config(crate::proptest_config(512))]
-        /// The parts a cut makes: each wholly on its side, numbered in order; joined at
+        /// The parts cuts make: each wholly in its stripe, numbered in order; joined at
         /// the points they share they give back the line's finite points in order, with
-        /// only points on the cut added, each marked, and on a segment of the line.
+        /// only points on the cuts added, each marked, and on a segment of the line.
         #[test]
-        fn a_cut_makes_parts_that_give_the_line_back(
+        fn cuts_make_parts_that_give_the_line_back(
             xs in prop::collection::vec(prop_oneof![4 => -4i32..4, 1 => Just(i32::MIN)], 0..12),
-            c in prop_oneof![Just(0.0), Just(0.5), -3.0..3.0f64],
+            cuts in prop::collection::vec(prop_oneof![Just(0.0), Just(0.5), -3.0..3.0f64], 1..4),
         ) {
+            let mut cuts = cuts;
+            cuts.sort_by(f64::total_cmp);
+            cuts.dedup();
+            let on_cut = |x: f64| cuts.contains(&x);
             // Integer X (so points on the cut are common), i32::MIN a break.
             let points: Vec<DVec2> = xs
                 .iter()
@@ -2819,21 +3139,24 @@ mod tests {
                     DVec2::new(f64::from(x), k as f64)
                 })
                 .collect();
-            let mut parts: Vec<(usize, bool, Vec<DVec2>, [bool; 2])> = Vec::new();
+            let mut parts: Vec<(usize, usize, Vec<DVec2>, [bool; 2])> = Vec::new();
             let mut buf = Vec::new();
-            clip(&points, c, &mut buf, |ord, right, pts, added| {
-                parts.push((ord, right, pts.to_vec(), added));
+            clip(&points, &cuts, &mut buf, |ord, stripe, pts, added| {
+                parts.push((ord, stripe, pts.to_vec(), added));
             });
             let finite: Vec<DVec2> = points.iter().copied().filter(|p| p.is_finite()).collect();
             // The points on a segment of the line: a lone point between breaks draws
             // nothing and need be in no part.
             let on_segment = on_a_segment(&points);
             let mut joined: Vec<DVec2> = Vec::new();
-            for (n, (ord, right, pts, added)) in parts.iter().enumerate() {
+            for (n, (ord, stripe, pts, added)) in parts.iter().enumerate() {
                 prop_assert_eq!(*ord, n);
                 let whole = parts.len() == 1 && pts.len() == points.len();
+                let lo = stripe.checked_sub(1).map_or(f64::NEG_INFINITY, |k| cuts[k]);
+                let hi = cuts.get(*stripe).copied().unwrap_or(f64::INFINITY);
                 for p in pts.iter().filter(|p| p.is_finite()) {
-                    prop_assert!(whole || (p.x >= c) == *right || p.x == c, "{:?} in {:?}", p, parts);
+                    let inside = p.x >= lo && p.x < hi || p.x == hi;
+                    prop_assert!(whole || inside, "{:?} in {:?} (cuts {:?})", p, parts, cuts);
                 }
                 if pts.is_empty() {
                     continue;
@@ -2841,7 +3164,7 @@ mod tests {
                 let ends = [pts[0], pts[pts.len() - 1]];
                 for k in 0..2 {
                     if added[k] {
-                        prop_assert_eq!(ends[k].x, c);
+                        prop_assert!(on_cut(ends[k].x), "{:?} is on no cut", ends[k]);
                         prop_assert!(!finite.contains(&ends[k]));
                     }
                 }
@@ -2857,14 +3180,19 @@ mod tests {
             if !(parts.len() == 1 && parts[0].2.len() == points.len()) {
                 prop_assert_eq!(&joined, &on_segment);
             }
-            // An added point lies on the segment it cuts: between the Ys of its ends.
-            for (_, _, pts, added) in &parts {
-                if added[1] {
-                    let at = pts[pts.len() - 1];
-                    let k = finite.iter().position(|p| *p == pts[pts.len() - 2]).unwrap();
-                    let (p, q) = (finite[k], finite[k + 1]);
-                    prop_assert!((p.x - c) * (q.x - c) < 0.0);
-                    prop_assert!(at.y >= p.y.min(q.y) && at.y <= p.y.max(q.y));
+            // An added point lies on a segment of the line that crosses its cut: between
+            // the Ys of its ends.
+            for (_, _, pts, added) in parts.iter().filter(|p| !p.2.is_empty()) {
+                for (k, at) in [(0, pts[0]), (1, pts[pts.len() - 1])] {
+                    if added[k] {
+                        let crossed = points.windows(2).any(|w| {
+                            let (p, q) = (w[0], w[1]);
+                            (p.x - at.x) * (q.x - at.x) < 0.0
+                                && at.y >= p.y.min(q.y)
+                                && at.y <= p.y.max(q.y)
+                        });
+                        prop_assert!(crossed, "{:?} is on no segment across its cut", at);
+                    }
                 }
             }
         }
@@ -2872,6 +3200,58 @@ mod tests {
 
     fn scene(expr: &str) -> Scene {
         Scene::new(Expression::parse(expr).unwrap())
+    }
+
+    proptest! {
+        #![proptest_config(crate::proptest_config(256))]
+        /// The anchors' slot map holds what a hash map holds, through growth and removals
+        /// (keys from a small range, so that probes collide and shift often).
+        #[test]
+        fn the_slot_map_is_a_map(ops in prop::collection::vec((0u8..3, 0u32..64, any::<u32>()), 0..400)) {
+            let mut map = SlotMap::default();
+            let mut model = std::collections::HashMap::new();
+            for (op, k, v) in ops {
+                match op {
+                    0 => {
+                        map.insert(k, v);
+                        model.insert(k, v);
+                    }
+                    1 => prop_assert_eq!(map.remove(k), model.remove(&k)),
+                    _ => prop_assert_eq!(map.get(k), model.get(&k).copied()),
+                }
+                prop_assert_eq!(map.len, model.len());
+            }
+            for k in 0..64 {
+                prop_assert_eq!(map.get(k), model.get(&k).copied());
+            }
+            let mut keys: Vec<u32> = map.keys().collect();
+            keys.sort_unstable();
+            let mut want: Vec<u32> = model.keys().copied().collect();
+            want.sort_unstable();
+            prop_assert_eq!(keys, want);
+        }
+    }
+
+    /// An engine of a stripe drops the anchors it made whose last item it never sees,
+    /// once it is past that item.
+    #[test]
+    fn anchors_whose_last_item_an_engine_never_sees_are_dropped() {
+        let mut items = Items::new();
+        let c = items.add_curve(true, Family::X, 0, 0.0);
+        let line = |y: f64| [DVec2::new(0.0, y), DVec2::new(1.0, y)];
+        items.push(&line(0.0), &[], c); // 0
+        items.push(&line(1.0), &[0], c); // 1: names 0
+        items.push(&line(2.0), &[0], c); // 2: names 0 last
+        let mut cache = AnchorCache::new(&items.last_use);
+        // An engine that sees item 1 but not item 2.
+        cache.make(&items, &items.get(1));
+        cache.release(1, &items.get(1));
+        assert_eq!(cache.slot.get(0), Some(0), "alive after item 1");
+        cache.release_before(2);
+        assert_eq!(cache.slot.get(0), Some(0), "item 2 still to come");
+        cache.release_before(3);
+        assert_eq!(cache.slot.get(0), None, "dropped past item 2");
+        assert!(cache.slots.iter().all(Option::is_none));
     }
 
     /// Every line of a wireframe across a pole joins its strip: traced to either side of

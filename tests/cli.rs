@@ -559,9 +559,9 @@ fn same_input_same_bytes() {
     }
 }
 
-/// A plot large enough that the hidden-line stage cuts the page in two
-/// (`scene::SPLIT_POINTS`): the same bytes with one thread, where the two engines take
-/// turns, as with several, where each has a thread, and with the hidden lines too.
+/// A plot large enough that the hidden-line stage cuts the page into stripes
+/// (`scene::SPLIT_POINTS`): the same bytes with one thread, where the stripes' engines
+/// take turns, as with several, which share them out, and with the hidden lines too.
 #[test]
 fn a_cut_page_draws_the_same_whatever_the_threads() {
     let grid = "400x360";

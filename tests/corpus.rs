@@ -1561,11 +1561,13 @@ fn compare_case(c: &Case) -> Result<Compared, String> {
             anchors: i.anchors.iter().map(|&a| a as usize).collect(),
         })
         .collect();
-    // The pieces as `remove_hidden` finds them: with the page cut in two for a large
-    // scene, an engine each side.
-    let pieces = match horizon::scene::cut_of(items) {
-        None => common::run_engine(&lines, scene.tolerance),
-        cut => horizon::scene::pieces_with_cut(items, scene.tolerance, cut),
+    // The pieces as `remove_hidden` finds them: with the page cut into stripes for a large
+    // scene, an engine each.
+    let cuts = horizon::scene::cuts_of(items);
+    let pieces = if cuts.is_empty() {
+        common::run_engine(&lines, scene.tolerance)
+    } else {
+        horizon::scene::pieces_with_cuts(items, scene.tolerance, &cuts)
     };
     common::check_pieces_every(&lines, &pieces, scene.tolerance, REFERENCE_SAMPLES, stride)
         .map_err(|e| format!("against the reference: {}", e.lines().next().unwrap_or("")))?;

@@ -11,7 +11,7 @@ use glam::DVec2;
 use horizon::expr::Expression;
 use horizon::grid::Refine;
 use horizon::horizon::{Anchor, Horizon};
-use horizon::scene::{pieces_with_cut, prepare, Occlusion, Prepared, Scene};
+use horizon::scene::{pieces_with_cuts, prepare, Occlusion, Prepared, Scene};
 use horizon::view::View;
 use horizon::Lines;
 use proptest::prelude::*;
@@ -505,22 +505,24 @@ proptest! {
         prop_assert!(r.is_ok(), "{}", r.unwrap_err());
     }
 
-    /// Two engines, one each side of a cut of the page, against the model.
+    /// An engine for each stripe between one to three cuts of the page, against the
+    /// model.
     #[test]
-    fn random_surfaces_cut_in_two_match_the_reference(
+    fn random_surfaces_cut_into_stripes_match_the_reference(
         case in scene_case(),
-        at in prop_oneof![Just(0.5), 0.0..=1.0f64],
+        ats in prop::collection::vec(prop_oneof![Just(0.5), 0.0..=1.0f64], 1..4),
     ) {
-        let r = check_cut_scene(&case, at, 16);
+        let r = check_cut_scene(&case, &ats, 16);
         prop_assert!(r.is_ok(), "{}", r.unwrap_err());
     }
 }
 
-/// [`check_scene`] with the page cut in two at the page X `at` (a fraction of the items'
-/// X range, clamped to it), each side with its own engine as for a large scene: the pieces
-/// joined again across the cut are held to the same model, and they draw what the uncut
-/// engine draws to within rounding, a few tolerances at each place a line crosses the cut.
-fn check_cut_scene(case: &SceneCase, at: f64, n: usize) -> Result<(), String> {
+/// [`check_scene`] with the page cut into stripes at the page X `ats` (fractions of the
+/// items' X range, clamped to it), each stripe with its own engine as for a large scene:
+/// the pieces joined again across the cuts are held to the same model, and they draw what
+/// the uncut engine draws to within rounding, a few tolerances at each place a line
+/// crosses a cut.
+fn check_cut_scene(case: &SceneCase, ats: &[f64], n: usize) -> Result<(), String> {
     let (scene, prepared, lines) = prepared(case)?;
     let items = &prepared.items;
     let xs = || {
@@ -537,18 +539,20 @@ fn check_cut_scene(case: &SceneCase, at: f64, n: usize) -> Result<(), String> {
     if lo >= hi {
         return Ok(());
     }
-    let cut = lo + (hi - lo) * at;
-    let split = pieces_with_cut(items, scene.tolerance, Some(cut));
-    let whole = pieces_with_cut(items, scene.tolerance, None);
+    let mut cuts: Vec<f64> = ats.iter().map(|at| lo + (hi - lo) * at).collect();
+    cuts.sort_by(f64::total_cmp);
+    cuts.dedup();
+    let split = pieces_with_cuts(items, scene.tolerance, &cuts);
+    let whole = pieces_with_cuts(items, scene.tolerance, &[]);
     let context = |e: String| {
-        let mut s = format!("{e}\nscene: {case}, cut at {cut} (of {lo}..{hi})");
+        let mut s = format!("{e}\nscene: {case}, cut at {cuts:?} (of {lo}..{hi})");
         if lines.len() <= 40 {
             let _ = write!(s, "\n{}", code(&lines));
         }
         s
     };
     check_pieces(&lines, &split, scene.tolerance, n).map_err(context)?;
-    // Crossings of the cut: where the two can differ (a piece within the tolerance on one
+    // Crossings of a cut: where the two can differ (a piece within the tolerance on one
     // side that the other side's continuation makes seen, rounding at the added point).
     let crossings: usize = lines
         .iter()
@@ -556,8 +560,12 @@ fn check_cut_scene(case: &SceneCase, at: f64, n: usize) -> Result<(), String> {
             l.points
                 .windows(2)
                 .filter(|w| w[0].is_finite() && w[1].is_finite())
-                .filter(|w| (w[0].x < cut) != (w[1].x < cut))
-                .count()
+                .map(|w| {
+                    cuts.iter()
+                        .filter(|&&c| (w[0].x < c) != (w[1].x < c))
+                        .count()
+                })
+                .sum::<usize>()
         })
         .sum();
     let drawn = |p: &[Pieces]| -> f64 { p.iter().flatten().map(|(q, _)| length(q)).sum() };
@@ -1017,7 +1025,9 @@ fn a_bump_seen_level_along_the_diagonal_turns_its_corners() {
         el: 0.0,
     };
     check_scene(&case, 16).unwrap_or_else(|e| panic!("{e}"));
-    check_cut_scene(&case, 0.5, 16).unwrap_or_else(|e| panic!("{e}"));
+    for ats in [&[0.5][..], &[0.25, 0.5, 0.75]] {
+        check_cut_scene(&case, ats, 16).unwrap_or_else(|e| panic!("{e}"));
+    }
 }
 
 /// Found with `PROPTEST_CASES=3000` and other seeds (a helper's hunt: 8 cases, all at
@@ -1065,6 +1075,8 @@ fn lines_along_the_silhouette_keep_their_vertices() {
         ),
     ] {
         check_scene(&case, 16).unwrap_or_else(|e| panic!("{e}"));
-        check_cut_scene(&case, 0.5, 16).unwrap_or_else(|e| panic!("{e}"));
+        for ats in [&[0.5][..], &[0.25, 0.5, 0.75]] {
+            check_cut_scene(&case, ats, 16).unwrap_or_else(|e| panic!("{e}"));
+        }
     }
 }
