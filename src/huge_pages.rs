@@ -90,6 +90,7 @@ pub fn restart_for(samples: usize) {
             Err(std::env::VarError::NotUnicode(_)) => return,
         };
         let Some(tunables) = tunables_with_huge_pages(now.as_deref()) else {
+            name_again();
             return;
         };
         let mode = std::fs::read_to_string("/sys/kernel/mm/transparent_hugepage/enabled");
@@ -106,6 +107,22 @@ pub fn restart_for(samples: usize) {
             .args(args)
             .env("GLIBC_TUNABLES", tunables)
             .exec();
+    }
+}
+
+/// Names the process again after a restart: started through `/proc/self/exe`, it is
+/// called `exe`, and `ps`, `top` or `pkill horizon` would not find it by its name. Called
+/// before any thread is started (a thread takes its name from the one that starts it).
+#[cfg(all(target_os = "linux", target_env = "gnu"))]
+fn name_again() {
+    const COMM: &str = "/proc/self/comm";
+    if !std::fs::read_to_string(COMM).is_ok_and(|c| c.trim_end() == "exe") {
+        return;
+    }
+    let exe = std::env::current_exe();
+    if let Some(name) = exe.as_ref().ok().and_then(|p| p.file_name()) {
+        // The kernel keeps the first 15 bytes; failing, the name stays as it was.
+        let _ = std::fs::write(COMM, name.as_encoded_bytes());
     }
 }
 

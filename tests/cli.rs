@@ -642,6 +642,44 @@ fn huge_pages_change_the_time_of_a_large_plot_not_its_bytes() {
     assert!(!asked, "a plot under 512² samples is not started again");
 }
 
+/// A plot started again for huge pages keeps its name (started through `/proc/self/exe`,
+/// the kernel would call it `exe`): `ps`, `top` and `pkill horizon` find it. Read while
+/// the plot waits for its reader, which has taken only the start of the drawing.
+#[test]
+fn a_plot_started_again_keeps_its_name() {
+    use std::io::Read;
+    let asks = cfg!(all(target_os = "linux", target_env = "gnu"))
+        && std::fs::read_to_string("/sys/kernel/mm/transparent_hugepage/enabled")
+            .is_ok_and(|m| m.split_whitespace().any(|w| w == "[madvise]"));
+    if !asks {
+        eprintln!("no restart for huge pages on this system: nothing to check");
+        return;
+    }
+    let mut child = Command::new(env!("CARGO_BIN_EXE_horizon"))
+        .args(["sin(x)*cos(z)", "--grid", "512"])
+        .env_remove("GLIBC_TUNABLES")
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut stdout = child.stdout.take().unwrap();
+    // The drawing (about 1 MB) starts after the restart, and fills the pipe long before
+    // it ends: the plot is alive, started again, while this reads its name.
+    let mut start = [0u8; 16];
+    stdout.read_exact(&mut start).unwrap();
+    let comm = std::fs::read_to_string(format!("/proc/{}/comm", child.id())).unwrap();
+    let mut rest = Vec::new();
+    stdout.read_to_end(&mut rest).unwrap();
+    let out = child.wait_with_output().unwrap();
+    assert_eq!(out.status.code(), Some(0), "{}", stderr_of(&out));
+    assert!(
+        rest.len() > 500_000,
+        "a large drawing: {} bytes",
+        rest.len()
+    );
+    assert_eq!(comm.trim_end(), "horizon", "the process's name");
+}
+
 #[test]
 fn same_bytes_to_file_and_stdout() {
     let dir = TempDir::new("file-vs-stdout");
