@@ -2131,6 +2131,8 @@ fn pieces_of(
         if spawned.is_empty() {
             return sequential(&mut emit);
         }
+        // Should collecting panic, the workers stop rather than wait for it.
+        let _failed = Failed(&state, &wake);
         for c in 0..chunks.len() {
             let mut st = lock();
             while st.left[c % LEAD] > 0 && !st.failed {
@@ -2185,7 +2187,8 @@ struct Sched<'a> {
     failed: bool,
 }
 
-/// Sets [`Sched::failed`] when a worker unwinds, so that no one waits for it.
+/// Sets [`Sched::failed`] when a worker, or the thread collecting, unwinds, so that no
+/// one waits for it.
 struct Failed<'s, 'a>(&'s std::sync::Mutex<Sched<'a>>, &'s std::sync::Condvar);
 
 impl Drop for Failed<'_, '_> {
@@ -3065,6 +3068,35 @@ mod tests {
             at_once.push_strip(&points, &ends, (front, &curves), extent);
             prop_assert_eq!(at_once, one_by_one);
         }
+    }
+
+    /// A panic while the pieces of a cut page are collected reaches the caller: the
+    /// workers running ahead stop rather than wait for the batches to be taken.
+    #[test]
+    fn a_panic_collecting_a_cut_page_is_not_a_hang() {
+        let mut s = scene("sin(2*x)*cos(z)");
+        s.grid = (400, 360);
+        let p = prepare(&s).unwrap();
+        let cuts = cuts_of(&p.items);
+        assert!(!cuts.is_empty(), "the scene must be cut");
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .expect("a thread pool");
+        let run = std::panic::AssertUnwindSafe(|| {
+            pool.install(|| {
+                pieces_of(
+                    &p.items,
+                    (s.tolerance, 0.02, false, false),
+                    &cuts,
+                    |i, _, _, _| {
+                        assert!(i < 50_000, "collecting item {i}");
+                    },
+                )
+            })
+        });
+        let caught = std::panic::catch_unwind(run);
+        assert!(caught.is_err(), "the panic reaches the caller");
     }
 
     /// A cut page draws the same on a pool of one thread (the engines in turn on the
