@@ -16,7 +16,8 @@
 //!
 //! - `RAYON_NUM_THREADS=1 cargo bench --bench floor [-- N [EXPR]]`: both timed, three
 //!   rounds, on one thread, and where horizon cuts the page (from 2¹⁸ item points) both
-//!   again on two threads, the floor's halves on either side of the same cut. The
+//!   again on two threads, the floor's halves on either side of horizon's middle cut
+//!   (horizon itself with its four stripes on a pool of two). The
 //!   engine's time is [`scene::remove_hidden`]'s, the collecting of paths included; the
 //!   floor's includes measuring what it draws.
 //! - `FLOOR_MODE=floor`, `engine` or `prepare`: one pass of one of them (or only the
