@@ -1535,17 +1535,22 @@ impl Horizon {
                 break;
             }
         }
+        // A band's bounds can cross by an ulp or two at a slab's end, where both were
+        // interpolated (-8 above -7.999999999999999 in a fuzz input): covered is what lies
+        // between them, whichever is above. Read as given, the interval split the run's
+        // seen stretch in two that overlapped, and the piece repeated a point.
+        let between = |a: f64, b: f64| if b < a { (b, a) } else { (a, b) };
         for r in self.left.iter().rev() {
             if r.x1 != c {
                 break;
             }
-            cover.push((r.lo1, r.hi1));
+            cover.push(between(r.lo1, r.hi1));
         }
         for r in self.right.iter().rev() {
             if r.x0 != c {
                 break;
             }
-            cover.push((r.lo0, r.hi0));
+            cover.push(between(r.lo0, r.hi0));
         }
         let tol = self.tolerance;
         // Hidden is what lies in a band of the slabs at c, somewhere deeper than the
@@ -3255,6 +3260,36 @@ mod tests {
             run(&mut h, &[(10.0, 3.0), (0.0, 1.0)], None),
             vec![vec![(10.0, 3.0), (5.0, 2.0)]]
         );
+    }
+
+    /// The fuzz input `vertical-run-across-crossed-bounds` as direct calls: a band whose
+    /// bounds cross by an ulp where a slab ends (-8 above -7.999999999999999) split the
+    /// seen stretch of a vertical run there in two that overlapped, and its piece
+    /// repeated a point.
+    #[test]
+    fn a_vertical_run_where_bounds_cross_by_an_ulp_repeats_no_point() {
+        let p = DVec2::new;
+        let mut h = Horizon::new(0.01);
+        let first = [p(-8.0, -8.0), p(8.0, -7.999999999999999)];
+        h.process(&first, None);
+        let second = [
+            p(8.0, -7.999999999999999),
+            p(-8.0, -8.0),
+            p(1.0, -8.0),
+            p(1.0, 8.0),
+            p(2.220446049250313e-16, 8.0),
+            p(2.220446049250313e-16, -8.0),
+            p(-8.0, 1e12),
+        ];
+        let a = Anchor::new(&first).unwrap();
+        h.process_into(&second, &[&a, &a, &a], &mut PieceBuf::default(), None);
+        let (lo, hi) = h.covered_at(0.0)[0];
+        assert!(
+            hi < lo,
+            "the case needs crossed bounds at x = 0: {lo}..{hi}"
+        );
+        let pieces = h.process(&[p(0.0, -8.0), p(0.0, 0.0)], None);
+        assert_eq!(pieces, vec![vec![p(0.0, -7.999999999999999), p(0.0, 0.0)]]);
     }
 
     #[test]
