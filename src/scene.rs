@@ -1965,8 +1965,8 @@ impl<'a> ItemPieces<'a> {
 /// are wanted. With `cuts`, each stripe between them has an engine of its own, run on the
 /// thread pool, and the pieces of an item's parts are joined again ([`stitch`]). Returns
 /// the most band records the engines held at once (their sum).
-fn pieces_of(
-    items: &Items,
+fn pieces_of<'i>(
+    items: &'i Items,
     (tolerance, shallow, want_hidden, all): (f64, f64, bool, bool),
     cuts: &[f64],
     mut f: impl FnMut(usize, &Item, [f64; 2], ItemPieces),
@@ -2048,8 +2048,7 @@ fn pieces_of(
     let stripes = cuts.len() + 1;
     let parts = |c: usize| parts_of(items, chunks[c].clone(), cuts);
     let workers = rayon::current_num_threads().min(stripes);
-    let sequential = |emit: &mut dyn FnMut(&[&Batch])| {
-        let mut sides: Vec<Side> = (0..stripes).map(side).collect();
+    let sequential = |mut sides: Vec<Side<'i>>, emit: &mut dyn FnMut(&[&Batch])| {
         let mut batches: Vec<Batch> = (0..stripes).map(|_| Batch::default()).collect();
         for (c, range) in chunks.iter().enumerate() {
             let p = parts(c);
@@ -2061,7 +2060,7 @@ fn pieces_of(
         sides.iter().map(|s| s.engine.peak_breakpoints()).sum()
     };
     if workers < 2 {
-        return sequential(&mut emit);
+        return sequential((0..stripes).map(side).collect(), &mut emit);
     }
     // Each stripe's engine takes the batches of items in order, and runs up to `LEAD`
     // batches ahead of the one collected here. Whichever worker is free runs the stripe
@@ -2129,7 +2128,13 @@ fn pieces_of(
             })
             .collect();
         if spawned.is_empty() {
-            return sequential(&mut emit);
+            // The engines made for the workers run here instead.
+            let sides = lock()
+                .sides
+                .iter_mut()
+                .map(|s| *s.take().expect("idle"))
+                .collect();
+            return sequential(sides, &mut emit);
         }
         // Should collecting panic, the workers stop rather than wait for it.
         let _failed = Failed(&state, &wake);
