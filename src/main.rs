@@ -38,10 +38,17 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            say(format_args!("error: {e:#}"));
             ExitCode::from(2)
         }
     }
+}
+
+/// Writes one message line to standard error. A standard error that is closed or full
+/// (`--stats 2>&1 | head -1`, `2>/dev/full`) loses the message and changes nothing else:
+/// the exit code is the plot's, not a panic's 101.
+fn say(message: std::fmt::Arguments) {
+    let _ = writeln!(std::io::stderr().lock(), "{message}");
 }
 
 fn run(args: &cli::Cli) -> Result<()> {
@@ -84,7 +91,7 @@ fn run(args: &cli::Cli) -> Result<()> {
     }
     let t_write = t2.elapsed();
     if args.stats {
-        eprintln!(
+        say(format_args!(
             "time: parse {:.3} ms, sample {:.3} ms, hidden-line removal {:.3} ms, write {:.3} ms (plot {:.3} ms)\n\
              evaluations {}, occluders per interval {}x{}, lines {}\n\
              segments in {}, drawn {}, paths {}, drawn length {:.1} mm, silhouette peak {} bands\n\
@@ -111,7 +118,7 @@ fn run(args: &cli::Cli) -> Result<()> {
             plan.travel,
             plan.lifts,
             if huge_pages::asked() { "yes" } else { "no" },
-        );
+        ));
     }
     Ok(())
 }
@@ -151,10 +158,10 @@ fn note_auto_clip(a: &horizon::grid::AutoClip) {
         (false, _) => format!("above {}", short(a.clip.hi)),
         (_, false) => format!("below {}", short(a.clip.lo)),
     };
-    eprintln!(
+    say(format_args!(
         "note: f diverges near {}; y is cut {range} (set --y-range MIN:MAX to choose)",
         at.join(" and "),
-    );
+    ));
 }
 
 /// The scene and output options the command line asks for.

@@ -535,6 +535,67 @@ fn full_standard_output_is_an_error_not_a_panic() {
     assert!(!err.contains("panicked"), "{err}");
 }
 
+/// Standard error that cannot be written (full, or a pipe whose reader has gone, as in
+/// `horizon … --stats 2>&1 | head -1`) loses the messages, nothing else: a plot still
+/// writes its file and exits 0, bad input still exits 2. (`eprintln!` panicked there:
+/// exit 101.)
+#[test]
+#[cfg(target_os = "linux")]
+fn unwritable_standard_error_changes_no_exit_code() {
+    use std::process::Stdio;
+    let dir = TempDir::new("stderr-full");
+    let file = dir.join("plot.svg");
+    let plot = [
+        "1/(x^2+z^2)",
+        "--grid",
+        "21",
+        "--stats",
+        "-o",
+        file.to_str().unwrap(),
+    ];
+    let full = || std::fs::OpenOptions::new().write(true).open("/dev/full");
+    let Ok(stderr) = full() else { return };
+    let status = Command::new(env!("CARGO_BIN_EXE_horizon"))
+        .args(plot)
+        .stderr(stderr)
+        .status()
+        .unwrap();
+    assert_eq!(status.code(), Some(0), "{} with stderr full", shown(&plot));
+    let svg = std::fs::read_to_string(&file).expect("the plot is written");
+    assert!(svg.contains("<path"), "{svg}");
+    std::fs::remove_file(&file).unwrap();
+
+    // A pipe closed by its reader before the plot says anything.
+    let mut child = Command::new(env!("CARGO_BIN_EXE_horizon"))
+        .args(plot)
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stderr.take());
+    let status = child.wait().unwrap();
+    assert_eq!(
+        status.code(),
+        Some(0),
+        "{} with stderr closed",
+        shown(&plot)
+    );
+    assert!(file.exists(), "the plot is written");
+
+    let bad_args = ["sin(x", "--grid", "20"];
+    let status = Command::new(env!("CARGO_BIN_EXE_horizon"))
+        .args(bad_args)
+        .stderr(full().unwrap())
+        .stdout(Stdio::null())
+        .status()
+        .unwrap();
+    assert_eq!(
+        status.code(),
+        Some(2),
+        "{} with stderr full",
+        shown(&bad_args)
+    );
+}
+
 // ---------------------------------------------------------------------------------------
 // Determinism
 // ---------------------------------------------------------------------------------------
