@@ -515,10 +515,31 @@ fn order(strokes: Vec<Vec<DVec2>>, start: DVec2) -> Vec<Vec<DVec2>> {
     if n == 0 {
         return strokes;
     }
-    // Greedy nearest end, with a bucket grid of the ends.
+    // Both searches read only the strokes' ends: one array of them, rather than a trip to
+    // each stroke's own heap block at every look (13,000 strokes at spiky 600²).
+    let ends: Vec<[DVec2; 2]> = strokes.iter().map(|s| [s[0], s[s.len() - 1]]).collect();
+    let mut seq = greedy(&ends, start);
+    two_opt(&ends, &mut seq, start);
+    let mut strokes = strokes;
+    // Each stroke comes once in `seq`: move it.
+    seq.into_iter()
+        .map(|(i, rev)| {
+            let mut s = std::mem::take(&mut strokes[i]);
+            if rev {
+                s.reverse();
+            }
+            s
+        })
+        .collect()
+}
+
+/// The greedy order of strokes with ends `ends` from `start`: each time the unused end
+/// nearest to where the pen is, ties to the lowest (stroke, end); as (stroke, reversed).
+fn greedy(ends: &[[DVec2; 2]], start: DVec2) -> Vec<(usize, bool)> {
+    let n = ends.len();
     let (mut lo, mut hi) = (DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY));
-    for s in &strokes {
-        for p in [s[0], s[s.len() - 1]] {
+    for e in ends {
+        for &p in e {
             lo = lo.min(p);
             hi = hi.max(p);
         }
@@ -532,19 +553,22 @@ fn order(strokes: Vec<Vec<DVec2>>, start: DVec2) -> Vec<Vec<DVec2>> {
             (c.y.max(0.0) as usize).min(cells - 1),
         )
     };
-    let mut grid: Vec<Vec<(usize, bool)>> = vec![Vec::new(); cells * cells];
-    for (i, s) in strokes.iter().enumerate() {
-        for (end, p) in [(false, s[0]), (true, s[s.len() - 1])] {
+    // A bucket grid of the unused ends, each with its point; a used stroke's two ends
+    // leave their buckets, so that a search never reads them again. The nearest end is
+    // the least (distance, stroke, end), whatever the order within a bucket.
+    let mut grid: Vec<Vec<(DVec2, u32, bool)>> = vec![Vec::new(); cells * cells];
+    let index = |i: usize| u32::try_from(i).expect("fewer than 2^32 strokes");
+    for (i, e) in ends.iter().enumerate() {
+        for (end, p) in [(false, e[0]), (true, e[1])] {
             let (cx, cy) = cell(p);
-            grid[cy * cells + cx].push((i, end));
+            grid[cy * cells + cx].push((p, index(i), end));
         }
     }
-    let mut used = vec![false; n];
     let mut seq: Vec<(usize, bool)> = Vec::with_capacity(n); // (stroke, reversed)
     let mut at = start;
     for _ in 0..n {
         let (cx, cy) = cell(at);
-        let mut best: Option<(f64, usize, bool)> = None;
+        let mut best: Option<(f64, u32, bool)> = None;
         let mut ring = 0usize;
         loop {
             let r = ring as isize;
@@ -557,10 +581,7 @@ fn order(strokes: Vec<Vec<DVec2>>, start: DVec2) -> Vec<Vec<DVec2>> {
                     if x < 0 || y < 0 || x >= cells as isize || y >= cells as isize {
                         continue;
                     }
-                    let bucket = &grid[y as usize * cells + x as usize];
-                    for &(i, end) in bucket.iter().filter(|e| !used[e.0]) {
-                        let s = &strokes[i];
-                        let p = if end { s[s.len() - 1] } else { s[0] };
+                    for &(p, i, end) in &grid[y as usize * cells + x as usize] {
                         let d = at.distance_squared(p);
                         if best.is_none_or(|b| d < b.0 || (d == b.0 && (i, end) < (b.1, b.2))) {
                             best = Some((d, i, end));
@@ -580,67 +601,69 @@ fn order(strokes: Vec<Vec<DVec2>>, start: DVec2) -> Vec<Vec<DVec2>> {
             ring += 1;
         }
         let (_, i, end) = best.expect("an unused stroke remains");
-        used[i] = true;
-        seq.push((i, end));
-        let s = &strokes[i];
-        at = if end { s[0] } else { s[s.len() - 1] };
-    }
-    two_opt(&strokes, &mut seq, start);
-    let mut strokes = strokes;
-    // Each stroke comes once in `seq`: move it.
-    seq.into_iter()
-        .map(|(i, rev)| {
-            let mut s = std::mem::take(&mut strokes[i]);
-            if rev {
-                s.reverse();
+        for p in ends[i as usize] {
+            let (cx, cy) = cell(p);
+            let bucket = &mut grid[cy * cells + cx];
+            if let Some(k) = bucket.iter().position(|e| e.1 == i) {
+                bucket.swap_remove(k);
             }
-            s
-        })
-        .collect()
+        }
+        seq.push((i as usize, end));
+        at = ends[i as usize][usize::from(!end)];
+    }
+    seq
 }
 
 /// Improves the order by reversing runs of strokes (2-opt) within a window.
-fn two_opt(strokes: &[Vec<DVec2>], seq: &mut [(usize, bool)], start: DVec2) {
-    let first = |&(i, rev): &(usize, bool)| {
-        let s = &strokes[i];
-        if rev {
-            s[s.len() - 1]
-        } else {
-            s[0]
-        }
-    };
-    let last = |&(i, rev): &(usize, bool)| {
-        let s = &strokes[i];
-        if rev {
-            s[0]
-        } else {
-            s[s.len() - 1]
-        }
-    };
+///
+/// A reversal of `seq[a..=b]` is tried by what it changes: the pen-up moves into `a` and
+/// out of `b`. The moves between consecutive strokes (`gap`) and into `a` are kept as
+/// they are measured and updated after a reversal, so each try measures only the two
+/// moves it would make. Distances are symmetric to the bit, so a kept move is the number
+/// measuring it again would give, and the order is the one that measuring every move at
+/// every try gives.
+fn two_opt(ends: &[[DVec2; 2]], seq: &mut [(usize, bool)], start: DVec2) {
+    let first = |&(i, rev): &(usize, bool)| ends[i][usize::from(rev)];
+    let last = |&(i, rev): &(usize, bool)| ends[i][usize::from(!rev)];
     let n = seq.len();
+    // gap[k]: the move from the end of seq[k] to the start of seq[k + 1].
+    let mut gap: Vec<f64> = seq
+        .windows(2)
+        .map(|w| last(&w[0]).distance(first(&w[1])))
+        .collect();
     for _ in 0..TWO_OPT_PASSES {
         let mut improved = false;
         for a in 0..n {
             let before = if a == 0 { start } else { last(&seq[a - 1]) };
+            let mut into_a = before.distance(first(&seq[a]));
             for b in a + 1..n.min(a + TWO_OPT_WINDOW) {
-                // Reversing seq[a..=b] swaps which ends meet its neighbours.
-                let old = before.distance(first(&seq[a]))
-                    + if b + 1 < n {
-                        last(&seq[b]).distance(first(&seq[b + 1]))
-                    } else {
-                        0.0
-                    };
-                let new = before.distance(last(&seq[b]))
-                    + if b + 1 < n {
-                        first(&seq[a]).distance(first(&seq[b + 1]))
-                    } else {
-                        0.0
-                    };
-                if new + 1e-9 < old {
+                let old = into_a + if b + 1 < n { gap[b] } else { 0.0 };
+                // A move into b that alone is longer than both moves now cannot win: told
+                // by its square, with room for the roots' rounding, most tries are.
+                let into_b2 = (before - last(&seq[b])).length_squared();
+                if into_b2 > old * old * (1.0 + 1e-12) {
+                    continue;
+                }
+                let into_b = into_b2.sqrt();
+                let out_b = if b + 1 < n {
+                    first(&seq[a]).distance(first(&seq[b + 1]))
+                } else {
+                    0.0
+                };
+                if into_b + out_b + 1e-9 < old {
                     seq[a..=b].reverse();
                     for s in &mut seq[a..=b] {
                         s.1 = !s.1;
                     }
+                    // The moves within the run are those of before, in reverse order.
+                    gap[a..b].reverse();
+                    if b + 1 < n {
+                        gap[b] = out_b;
+                    }
+                    if a > 0 {
+                        gap[a - 1] = into_b;
+                    }
+                    into_a = into_b;
                     improved = true;
                 }
             }
@@ -934,6 +957,148 @@ mod tests {
         prop::collection::vec(prop::collection::vec(point, 2..40), 1..30)
     }
 
+    /// The order as it was made before the ends were kept in one array and the moves
+    /// measured once: every try measures all four moves; the reference for `order`.
+    fn order_reference(strokes: Vec<Vec<DVec2>>, start: DVec2) -> Vec<Vec<DVec2>> {
+        let n = strokes.len();
+        if n == 0 {
+            return strokes;
+        }
+        // Greedy nearest end, with a bucket grid of the ends.
+        let (mut lo, mut hi) = (DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY));
+        for s in &strokes {
+            for p in [s[0], s[s.len() - 1]] {
+                lo = lo.min(p);
+                hi = hi.max(p);
+            }
+        }
+        let cells = ((2 * n) as f64).sqrt().ceil().max(1.0) as usize;
+        let size = ((hi - lo) / cells as f64).max(DVec2::splat(1e-9));
+        let cell = |p: DVec2| {
+            let c = ((p - lo) / size).floor();
+            (
+                (c.x.max(0.0) as usize).min(cells - 1),
+                (c.y.max(0.0) as usize).min(cells - 1),
+            )
+        };
+        let mut grid: Vec<Vec<(usize, bool)>> = vec![Vec::new(); cells * cells];
+        for (i, s) in strokes.iter().enumerate() {
+            for (end, p) in [(false, s[0]), (true, s[s.len() - 1])] {
+                let (cx, cy) = cell(p);
+                grid[cy * cells + cx].push((i, end));
+            }
+        }
+        let mut used = vec![false; n];
+        let mut seq: Vec<(usize, bool)> = Vec::with_capacity(n); // (stroke, reversed)
+        let mut at = start;
+        for _ in 0..n {
+            let (cx, cy) = cell(at);
+            let mut best: Option<(f64, usize, bool)> = None;
+            let mut ring = 0usize;
+            loop {
+                let r = ring as isize;
+                for dy in -r..=r {
+                    for dx in -r..=r {
+                        if dx.abs() != r && dy.abs() != r {
+                            continue;
+                        }
+                        let (x, y) = (cx as isize + dx, cy as isize + dy);
+                        if x < 0 || y < 0 || x >= cells as isize || y >= cells as isize {
+                            continue;
+                        }
+                        let bucket = &grid[y as usize * cells + x as usize];
+                        for &(i, end) in bucket.iter().filter(|e| !used[e.0]) {
+                            let s = &strokes[i];
+                            let p = if end { s[s.len() - 1] } else { s[0] };
+                            let d = at.distance_squared(p);
+                            if best.is_none_or(|b| d < b.0 || (d == b.0 && (i, end) < (b.1, b.2))) {
+                                best = Some((d, i, end));
+                            }
+                        }
+                    }
+                }
+                // Everything within `ring` cells is searched; a nearer end cannot lie farther.
+                let reach = ring as f64 * size.x.min(size.y);
+                if let Some(b) = best {
+                    if b.0.sqrt() <= reach || ring >= cells {
+                        break;
+                    }
+                } else if ring >= cells {
+                    break;
+                }
+                ring += 1;
+            }
+            let (_, i, end) = best.expect("an unused stroke remains");
+            used[i] = true;
+            seq.push((i, end));
+            let s = &strokes[i];
+            at = if end { s[0] } else { s[s.len() - 1] };
+        }
+        two_opt_reference(&strokes, &mut seq, start);
+        let mut strokes = strokes;
+        // Each stroke comes once in `seq`: move it.
+        seq.into_iter()
+            .map(|(i, rev)| {
+                let mut s = std::mem::take(&mut strokes[i]);
+                if rev {
+                    s.reverse();
+                }
+                s
+            })
+            .collect()
+    }
+
+    fn two_opt_reference(strokes: &[Vec<DVec2>], seq: &mut [(usize, bool)], start: DVec2) {
+        let first = |&(i, rev): &(usize, bool)| {
+            let s = &strokes[i];
+            if rev {
+                s[s.len() - 1]
+            } else {
+                s[0]
+            }
+        };
+        let last = |&(i, rev): &(usize, bool)| {
+            let s = &strokes[i];
+            if rev {
+                s[0]
+            } else {
+                s[s.len() - 1]
+            }
+        };
+        let n = seq.len();
+        for _ in 0..TWO_OPT_PASSES {
+            let mut improved = false;
+            for a in 0..n {
+                let before = if a == 0 { start } else { last(&seq[a - 1]) };
+                for b in a + 1..n.min(a + TWO_OPT_WINDOW) {
+                    // Reversing seq[a..=b] swaps which ends meet its neighbours.
+                    let old = before.distance(first(&seq[a]))
+                        + if b + 1 < n {
+                            last(&seq[b]).distance(first(&seq[b + 1]))
+                        } else {
+                            0.0
+                        };
+                    let new = before.distance(last(&seq[b]))
+                        + if b + 1 < n {
+                            first(&seq[a]).distance(first(&seq[b + 1]))
+                        } else {
+                            0.0
+                        };
+                    if new + 1e-9 < old {
+                        seq[a..=b].reverse();
+                        for s in &mut seq[a..=b] {
+                            s.1 = !s.1;
+                        }
+                        improved = true;
+                    }
+                }
+            }
+            if !improved {
+                break;
+            }
+        }
+    }
+
     proptest! {
         // As many cases as PROPTEST_CASES asks for (256 by default), from a fixed seed.
         #![proptest_config(crate::proptest_config(ProptestConfig::default().cases))]
@@ -946,6 +1111,15 @@ mod tests {
             for l in &lines {
                 prop_assert_eq!(simplify(l, tol), simplify_reference(l, tol));
             }
+        }
+
+        #[test]
+        fn order_matches_the_reference(
+            lines in polylines(),
+            start in (0.0..10.0f64, 0.0..10.0f64),
+        ) {
+            let start = DVec2::new(start.0, start.1);
+            prop_assert_eq!(order(lines.clone(), start), order_reference(lines, start));
         }
 
         #[test]
