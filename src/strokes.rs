@@ -520,7 +520,11 @@ fn order(strokes: Vec<Vec<DVec2>>, start: DVec2) -> Vec<Vec<DVec2>> {
     let ends: Vec<[DVec2; 2]> = strokes.iter().map(|s| [s[0], s[s.len() - 1]]).collect();
     let mut seq = greedy(&ends, start);
     two_opt(&ends, &mut seq, start);
-    let mut strokes = strokes;
+    in_order(strokes, seq)
+}
+
+/// `strokes` in the order `seq` gives, as (stroke, reversed), each stroke in it once.
+fn in_order(mut strokes: Vec<Vec<DVec2>>, seq: Vec<(usize, bool)>) -> Vec<Vec<DVec2>> {
     // Each stroke comes once in `seq`: move it.
     seq.into_iter()
         .map(|(i, rev)| {
@@ -957,76 +961,23 @@ mod tests {
         prop::collection::vec(prop::collection::vec(point, 2..40), 1..30)
     }
 
-    /// The order as it was made before the ends were kept in one array and the moves
-    /// measured once: every try measures all four moves; the reference for `order`.
+    /// The order by brute force: the nearest unused end each time, found among all of
+    /// them, then 2-opt as it was made before the moves were kept (every try measures all
+    /// four); the reference for `order`.
     fn order_reference(strokes: Vec<Vec<DVec2>>, start: DVec2) -> Vec<Vec<DVec2>> {
         let n = strokes.len();
-        if n == 0 {
-            return strokes;
-        }
-        // Greedy nearest end, with a bucket grid of the ends.
-        let (mut lo, mut hi) = (DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY));
-        for s in &strokes {
-            for p in [s[0], s[s.len() - 1]] {
-                lo = lo.min(p);
-                hi = hi.max(p);
-            }
-        }
-        let cells = ((2 * n) as f64).sqrt().ceil().max(1.0) as usize;
-        let size = ((hi - lo) / cells as f64).max(DVec2::splat(1e-9));
-        let cell = |p: DVec2| {
-            let c = ((p - lo) / size).floor();
-            (
-                (c.x.max(0.0) as usize).min(cells - 1),
-                (c.y.max(0.0) as usize).min(cells - 1),
-            )
-        };
-        let mut grid: Vec<Vec<(usize, bool)>> = vec![Vec::new(); cells * cells];
-        for (i, s) in strokes.iter().enumerate() {
-            for (end, p) in [(false, s[0]), (true, s[s.len() - 1])] {
-                let (cx, cy) = cell(p);
-                grid[cy * cells + cx].push((i, end));
-            }
-        }
         let mut used = vec![false; n];
         let mut seq: Vec<(usize, bool)> = Vec::with_capacity(n); // (stroke, reversed)
         let mut at = start;
         for _ in 0..n {
-            let (cx, cy) = cell(at);
             let mut best: Option<(f64, usize, bool)> = None;
-            let mut ring = 0usize;
-            loop {
-                let r = ring as isize;
-                for dy in -r..=r {
-                    for dx in -r..=r {
-                        if dx.abs() != r && dy.abs() != r {
-                            continue;
-                        }
-                        let (x, y) = (cx as isize + dx, cy as isize + dy);
-                        if x < 0 || y < 0 || x >= cells as isize || y >= cells as isize {
-                            continue;
-                        }
-                        let bucket = &grid[y as usize * cells + x as usize];
-                        for &(i, end) in bucket.iter().filter(|e| !used[e.0]) {
-                            let s = &strokes[i];
-                            let p = if end { s[s.len() - 1] } else { s[0] };
-                            let d = at.distance_squared(p);
-                            if best.is_none_or(|b| d < b.0 || (d == b.0 && (i, end) < (b.1, b.2))) {
-                                best = Some((d, i, end));
-                            }
-                        }
+            for (i, s) in strokes.iter().enumerate().filter(|(i, _)| !used[*i]) {
+                for (end, p) in [(false, s[0]), (true, s[s.len() - 1])] {
+                    let d = at.distance_squared(p);
+                    if best.is_none_or(|b| d < b.0 || (d == b.0 && (i, end) < (b.1, b.2))) {
+                        best = Some((d, i, end));
                     }
                 }
-                // Everything within `ring` cells is searched; a nearer end cannot lie farther.
-                let reach = ring as f64 * size.x.min(size.y);
-                if let Some(b) = best {
-                    if b.0.sqrt() <= reach || ring >= cells {
-                        break;
-                    }
-                } else if ring >= cells {
-                    break;
-                }
-                ring += 1;
             }
             let (_, i, end) = best.expect("an unused stroke remains");
             used[i] = true;
@@ -1035,17 +986,7 @@ mod tests {
             at = if end { s[0] } else { s[s.len() - 1] };
         }
         two_opt_reference(&strokes, &mut seq, start);
-        let mut strokes = strokes;
-        // Each stroke comes once in `seq`: move it.
-        seq.into_iter()
-            .map(|(i, rev)| {
-                let mut s = std::mem::take(&mut strokes[i]);
-                if rev {
-                    s.reverse();
-                }
-                s
-            })
-            .collect()
+        in_order(strokes, seq)
     }
 
     fn two_opt_reference(strokes: &[Vec<DVec2>], seq: &mut [(usize, bool)], start: DVec2) {
