@@ -576,22 +576,29 @@ fn greedy(ends: &[[DVec2; 2]], start: DVec2) -> Vec<(usize, bool)> {
         let mut ring = 0usize;
         loop {
             let r = ring as isize;
-            for dy in -r..=r {
-                for dx in -r..=r {
-                    if dx.abs() != r && dy.abs() != r {
-                        continue;
-                    }
-                    let (x, y) = (cx as isize + dx, cy as isize + dy);
-                    if x < 0 || y < 0 || x >= cells as isize || y >= cells as isize {
-                        continue;
-                    }
-                    for &(p, i, end) in &grid[y as usize * cells + x as usize] {
-                        let d = at.distance_squared(p);
-                        if best.is_none_or(|b| d < b.0 || (d == b.0 && (i, end) < (b.1, b.2))) {
-                            best = Some((d, i, end));
-                        }
+            let mut search = |dx: isize, dy: isize| {
+                let (x, y) = (cx as isize + dx, cy as isize + dy);
+                if x < 0 || y < 0 || x >= cells as isize || y >= cells as isize {
+                    return;
+                }
+                for &(p, i, end) in &grid[y as usize * cells + x as usize] {
+                    let d = at.distance_squared(p);
+                    if best.is_none_or(|b| d < b.0 || (d == b.0 && (i, end) < (b.1, b.2))) {
+                        best = Some((d, i, end));
                     }
                 }
+            };
+            // The cells of ring `r` only (its rows, then its columns between them): a
+            // search far from where strokes are left walks many empty rings.
+            for dx in -r..=r {
+                search(dx, -r);
+                if r > 0 {
+                    search(dx, r);
+                }
+            }
+            for dy in 1 - r..r {
+                search(-r, dy);
+                search(r, dy);
             }
             // Everything within `ring` cells is searched; a nearer end cannot lie farther.
             let reach = ring as f64 * size.x.min(size.y);
