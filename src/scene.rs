@@ -2811,9 +2811,13 @@ struct Chain {
 
 /// Segments and length, mm, of the drawn paths.
 fn drawn(paths: &[Path]) -> (usize, f64) {
+    use rayon::prelude::*;
+    // Each path's length on the pool (a root per segment, 1.3 million at 1000²), summed
+    // here in path order: the same bits as one thread gives.
+    let lengths: Vec<f64> = paths.par_iter().map(|p| length(&p.points)).collect();
     (
         paths.iter().map(|p| p.points.len() - 1).sum(),
-        paths.iter().map(|p| length(&p.points)).sum(),
+        lengths.iter().sum(),
     )
 }
 
