@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # alternate.sh: several horizon binaries on one plot, each in turn, round after round;
-# prints the median wall time, hidden-line stage and user CPU, and the largest peak RSS
-# of each. Taking turns spreads this shared host's slow spells over all of them.
+# prints the median wall time, user CPU and time of each stage (`--stats`: sample,
+# hidden-line removal, write), and the largest peak RSS of each. Taking turns spreads this shared host's slow spells over all of them.
 #
 #   scripts/alternate.sh ROUNDS "ARGS" BIN...
 #   scripts/alternate.sh 10 "sin(x)*cos(z) --grid 1000 -o /tmp/a.svg" /tmp/old target/release/horizon
@@ -21,8 +21,9 @@ for _ in $(seq "$rounds"); do
         n=$((n + 1))
         # shellcheck disable=SC2086 # ARGS are meant to split
         /usr/bin/time -f 'TIME %e %U %M' "$bin" $args --stats 2>"$work/err" >/dev/null
-        hlr=$(sed -n 's/.*hidden-line removal \([0-9.]*\) ms.*/\1/p' "$work/err")
-        echo "$hlr $(sed -n 's/^TIME //p' "$work/err")" >>"$work/$n"
+        stage() { sed -n "s/.*$1 \\([0-9.]*\\) ms.*/\\1/p" "$work/err"; }
+        echo "$(stage 'hidden-line removal') $(sed -n 's/^TIME //p' "$work/err")" \
+            "$(stage sample) $(stage write)" >>"$work/$n"
     done
 done
 n=0
@@ -33,8 +34,11 @@ import statistics as st, sys
 rows = [l.split() for l in open(sys.argv[2]) if l.strip()]
 hlr, wall, user = ([float(r[k]) for r in rows] for k in range(3))
 rss = max(int(r[3]) for r in rows) / 1024
+sample, write = ([float(r[k]) for r in rows] for k in (4, 5))
 print(f"{sys.argv[1]}: wall median {st.median(wall):.3f} s (min {min(wall):.3f}), "
       f"hidden-line removal median {st.median(hlr):.1f} ms ({min(hlr):.1f}-{max(hlr):.1f}), "
-      f"user median {st.median(user):.2f} s, peak {rss:.1f} MiB, {len(rows)} rounds")
+      f"sample {st.median(sample):.1f} ms, write {st.median(write):.1f} ms "
+      f"(min {min(write):.1f}), user median {st.median(user):.2f} s, peak {rss:.1f} MiB, "
+      f"{len(rows)} rounds")
 PY
 done
