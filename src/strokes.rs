@@ -649,8 +649,9 @@ fn two_opt(ends: &[[DVec2; 2]], seq: &mut [(usize, bool)], start: DVec2) {
             let mut into_a = before.distance(first(&seq[a]));
             for b in a + 1..n.min(a + TWO_OPT_WINDOW) {
                 let old = into_a + if b + 1 < n { gap[b] } else { 0.0 };
-                // A move into b that alone is longer than both moves now cannot win: told
-                // by its square, with room for the roots' rounding, most tries are.
+                // A try whose move into b alone is longer than the two moves it would
+                // replace cannot win. Most tries are such, and the square tells them,
+                // with room for the roots' rounding.
                 let into_b2 = (before - last(&seq[b])).length_squared();
                 if into_b2 > old * old * (1.0 + 1e-12) {
                     continue;
