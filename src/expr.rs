@@ -9,8 +9,9 @@
 //! block of samples. Every operation is the one meval performs, in the same order, so the
 //! results are bit-identical to meval's own evaluation, with one exception: where `max` or
 //! `min` compares 0 with −0, meval may return either zero, and this module decides the tie
-//! (+0 for `max`, −0 for `min`; see `max_step`), so a zero result may differ from meval's
-//! in sign. [`Expression::eval`] and [`Expression::eval_row`] agree bit for bit always.
+//! (+0 for `max`, −0 for `min`; see `max_step`), so a value that depends on the sign of
+//! that zero may differ from meval's (the zero itself, or `1/max(x, z)` at (−0, 0): +inf
+//! here). [`Expression::eval`] and [`Expression::eval_row`] agree bit for bit always.
 
 use std::cell::RefCell;
 
@@ -298,9 +299,10 @@ impl Binary {
 /// return either zero, depending on how each call site is compiled (inlined, vectorised,
 /// constant-folded), so `eval`, `eval_row` and the constant folding could disagree in the
 /// sign of a zero. Here a tie of 0 and −0 gives +0, wherever the step runs: the three agree
-/// bit for bit always. Against meval itself a zero result may differ in sign (its own
-/// fold leaves the tie unspecified); every other value, NaN and infinities included, is
-/// meval's exactly.
+/// bit for bit always. meval's own fold leaves the tie to how it was compiled, and the
+/// zero's sign carries on (`1/max(x, z)` at (−0, 0) is +inf here, and −inf in meval as
+/// built here): against meval whose max and min decide the tie by this rule, every value,
+/// NaN and infinities included, is meval's exactly.
 #[inline(always)]
 fn max_step(acc: f64, v: f64) -> f64 {
     if acc == v {
@@ -321,6 +323,27 @@ fn min_step(acc: f64, v: f64) -> f64 {
     } else {
         acc.min(v)
     }
+}
+
+/// meval's own evaluation of `src` in x and z, its `max` and `min` folding with
+/// [`max_step`] and [`min_step`] (from −inf and +inf, as meval folds with `f64::max` and
+/// `f64::min`): what [`Expression::eval`] gives bit for bit, NaN and zero signs included.
+/// For tests and the fuzz targets; `None` where meval rejects `src`.
+#[doc(hidden)]
+pub fn meval_with_zero_ties(src: &str) -> Option<impl Fn(f64, f64) -> f64> {
+    let mut ctx = meval::Context::new();
+    ctx.funcn(
+        "max",
+        |xs: &[f64]| xs.iter().fold(f64::NEG_INFINITY, |m, &x| max_step(m, x)),
+        1..,
+    );
+    ctx.funcn(
+        "min",
+        |xs: &[f64]| xs.iter().fold(f64::INFINITY, |m, &x| min_step(m, x)),
+        1..,
+    );
+    let e = src.parse::<meval::Expr>().ok()?;
+    e.bind2_with_context(ctx, "x", "z").ok()
 }
 
 /// Turns the checked RPN into a program, folding subexpressions that use neither x nor z.
@@ -1085,15 +1108,22 @@ mod tests {
         same(a, b) || (a == 0.0 && b == 0.0)
     }
 
-    /// eval and eval_row (with x at every position of a row) agree bit for bit, and meval
-    /// up to the sign of a zero.
+    /// eval and eval_row (with x at every position of a row) agree bit for bit, with meval
+    /// whose max and min decide zero ties as ours do too, and with meval itself up to the
+    /// sign of a zero.
     fn assert_matches_meval(src: &str, points: &[(f64, f64)]) {
         let ours = parse(src);
         let theirs = meval_fn(src);
+        let tied = meval_with_zero_ties(src).expect("meval accepts it");
         let xs: Vec<f64> = points.iter().map(|p| p.0).collect();
         let mut row = Vec::new();
         for &(x, z) in points {
             let (a, b) = (ours.eval(x, z), theirs(x, z));
+            let t = tied(x, z);
+            assert!(
+                same(a, t),
+                "{src} at ({x}, {z}): ours {a:?}, meval tied {t:?}"
+            );
             assert!(
                 same_but_zero_sign(a, b),
                 "{src} at ({x}, {z}): ours {a:?}, meval {b:?}"
@@ -1738,10 +1768,14 @@ mod tests {
         ) {
             let ours = Expression::parse(&src).map_err(|e| TestCaseError::fail(e.to_string()))?;
             let theirs = meval_fn(&src);
+            let tied = meval_with_zero_ties(&src).expect("meval accepts what parse does");
             let xs: Vec<f64> = points.iter().map(|p| p.0).collect();
             let mut row = Vec::new();
             for &(x, z) in &points {
                 let (a, b) = (ours.eval(x, z), theirs(x, z));
+                // Bit for bit against meval with the same rule for zero ties.
+                let t = tied(x, z);
+                prop_assert!(same(a, t), "{} at ({}, {}): ours {:?}, meval tied {:?}", src, x, z, a, t);
                 // A zero whose sign differs after min/max (meval's fold may return either)
                 // carries on as the sign of what it divides or multiplies: -z/min(x,-x) at
                 // x = 0 is +inf here and -inf in meval; through atan2 it becomes 0 against

@@ -91,9 +91,11 @@ fn same(a: f64, b: f64) -> bool {
 
 /// `expr`: bytes → text → [`Expression::parse`]; on success evaluates at fixed special
 /// points and points derived from the input, and checks that `eval` and `eval_row` (over
-/// rows long enough to span several blocks) agree bit for bit, and meval's own evaluation
-/// too except for the sign of a zero (or all are NaN): meval's max/min may return either
-/// zero of a tie of 0 and −0, ours decide it (`horizon::expr` module doc).
+/// rows long enough to span several blocks) agree bit for bit, and with meval's own
+/// evaluation, its max/min given the rule for zero ties
+/// (`horizon::expr::meval_with_zero_ties`), bit for bit too (or all are NaN). With meval's
+/// own max/min the sign of a tie's zero carries on: `23/max(x, z/3)` at (−0, 0) is +inf
+/// here and was −inf in meval (regressions/expr/meval-signed-zero-max-divided).
 pub fn check_expr(data: &[u8]) {
     let text = String::from_utf8_lossy(data);
     let Ok(expr) = Expression::parse(&text) else {
@@ -135,13 +137,9 @@ pub fn check_expr(data: &[u8]) {
         f64::from_bits(splitmix(&mut seed)),
     ];
 
-    // meval as the oracle: Expression documents bit-identical results to meval's, up to
-    // the sign of a zero from max/min.
-    let oracle = expr
-        .source()
-        .parse::<meval::Expr>()
-        .ok()
-        .and_then(|e| e.bind2("x", "z").ok());
+    // meval as the oracle: Expression documents bit-identical results to meval's, its
+    // max/min deciding zero ties as ours do.
+    let oracle = horizon::expr::meval_with_zero_ties(expr.source());
 
     // A long row (crosses the 16..256 block boundaries of eval_row) and the short one.
     let mut long: Vec<f64> = Vec::with_capacity(300);
@@ -170,11 +168,8 @@ pub fn check_expr(data: &[u8]) {
             for &x in &xs {
                 let m = f(x, z);
                 let s = expr.eval(x, z);
-                // Documented: meval's f64::max/min may return either zero of a (0, -0) tie
-                // (regressions/expr/meval-signed-zero-max), so a zero of either sign counts
-                // as the same, in strict mode too.
                 assert!(
-                    same(s, m) || (s == 0.0 && m == 0.0),
+                    same(s, m),
                     "eval and meval disagree for {:?} at x={x:?} z={z:?}: {s:?} vs {m:?}",
                     expr.source()
                 );
